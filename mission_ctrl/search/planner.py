@@ -1,0 +1,169 @@
+"""Path decisions of the three strategies (paper Sec. III-IV, settled by MODEL.md).
+
+Pipeline with q = 1: at step t every live UAV has a committed next state (the state its
+move u(t) leads to). It decides u(t+1), choosing among the viable successors of that
+committed state, from the shared maps at time t. All vehicles of all runs decide at once:
+arrays carry a run axis R and a vehicle axis N.
+
+- ``random``: a uniformly random viable move;
+- ``greedy``: eq. 14 with ``w_c = 0`` and ``T = 1``;
+- ``cooperative``: eqs. 21-25, the best T-step path from each candidate cell, with the
+  rivaling force (eqs. 26-27) as cooperation reward.
+
+Ties are broken uniformly at random with caller-supplied keys ``(R, N, 3)`` in [0, 1):
+among the tied (or, for ``random``, the viable) moves, the one with the largest key wins.
+Feeding the same keys gives the same decisions, which is what makes a run reproducible
+whatever transport carries it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .grid import Grid
+from .maps import SearchMaps, beta
+from .rewards import (
+    exploration_reward,
+    n_bar,
+    rivaling_force,
+    target_confirmation_reward,
+)
+
+KINDS = ("random", "lookahead")
+TIE_TOLERANCE = 1e-9  # decision values closer than this are ties
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Everything a decision depends on besides the maps and the fleet."""
+
+    kind: str = "lookahead"
+    T: int = 3  # look-ahead depth
+    T_f: int = 250  # mission length, for n-bar
+    w_f: float = 1.0  # target confirmation weight
+    w_e: float = 1.0  # exploration weight
+    w_t: float = 1.0  # threat avoidance / survival weight
+    w_c: float = 1.0  # cooperation (rivaling force) weight
+    pi_t: float = 1.0  # value of a confirmed target
+    pi_v: float = 1.0  # value of a surviving UAV
+    pc: float = 0.8
+    pf: float = 0.1
+    theta: float = 0.95
+    force_offset: float = 1.0  # eq. 26 denominator l_j + offset
+
+    @property
+    def beta(self) -> float:
+        return beta(self.pc, self.pf, self.theta)
+
+    def with_(self, **changes) -> PlannerParams:
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """A named strategy: its decision kind and the parameters it pins."""
+
+    name: str
+    kind: str
+    pinned: dict = field(default_factory=dict)
+
+    def params(self, base: PlannerParams, overrides: dict | None = None) -> PlannerParams:
+        """The strategy's parameters: base, then what it pins, then explicit overrides."""
+        return base.with_(kind=self.kind, **self.pinned, **(overrides or {}))
+
+
+STRATEGIES: dict[str, Strategy] = {
+    "random": Strategy("random", "random"),
+    "greedy": Strategy("greedy", "lookahead", {"T": 1, "w_c": 0.0}),
+    "cooperative": Strategy("cooperative", "lookahead"),
+}
+
+
+def look_ahead_tree(grid: Grid, committed: np.ndarray, T: int) -> list[np.ndarray]:
+    """States of the look-ahead tree, one array per depth m = 1..T.
+
+    Depth m has shape ``committed.shape + (3**m,)``; impossible nodes hold the sentinel.
+    """
+    levels = [grid.succ[committed]]
+    for _ in range(T - 1):
+        prev = levels[-1]
+        levels.append(grid.succ[prev].reshape(prev.shape[:-1] + (-1,)))
+    return levels
+
+
+def decision_values(
+    grid: Grid,
+    params: PlannerParams,
+    maps: SearchMaps,
+    committed: np.ndarray,
+    alive: np.ndarray,
+    t: int,
+) -> np.ndarray:
+    """phi(x, y, t+1) of eq. 25 for the three candidate moves, ``(R, N, 3)``.
+
+    Impossible moves are ``-inf``. Computed by a backward recursion over the look-ahead
+    tree, ``V_m = g(c_m) + (1 - k(c_m)) max V_{m+1}``, with
+    ``V_T = g(c_T) + (1 - k(c_T)) w_t (pi_v + n_bar(t+T) pi_t)`` and
+    ``g = w_f rho_f + w_e rho_e + w_c rho_c``: expanded, it is eq. 24 (with eq. 22's
+    time-t values) maximised over the paths of eq. 25. For T = 1 it is eq. 14.
+    """
+    P, zeta = maps.target_probability, maps.confirmed
+    R, N = committed.shape
+    C = grid.n_cells
+    p = params
+    # per-cell rewards at time t, with a sentinel column for impossible nodes
+    base = np.empty((R, C + 1))
+    base[:, :C] = p.w_f * target_confirmation_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t)
+    base[:, :C] += p.w_e * exploration_reward(maps.certainty)
+    base[:, C] = -np.inf
+    survive = np.ones((R, C + 1))
+    survive[:, :C] = 1.0 - maps.threat
+    live = alive.sum(axis=1)
+    terminal = p.w_t * (p.pi_v + n_bar(P, zeta, live, t + p.T, p.T_f) * p.pi_t)  # eq. 23
+
+    levels = look_ahead_tree(grid, committed, p.T)
+    sizes = [lv.shape[-1] for lv in levels]
+    cells = grid.cell_of[np.concatenate(levels, axis=-1)]  # (R, N, Q)
+    rr = np.arange(R)[:, None, None]
+    g = base[rr, cells]
+    if p.w_c != 0.0:
+        g -= p.w_c * rivaling_force(grid.reach_steps(), committed, alive, cells, p.force_offset)
+    s = survive[rr, cells]
+    bounds = np.cumsum([0] + sizes)
+    lo, hi = bounds[-2], bounds[-1]
+    V = g[..., lo:hi] + s[..., lo:hi] * terminal[:, None, None]
+    for m in range(p.T - 2, -1, -1):
+        lo, hi = bounds[m], bounds[m + 1]
+        best_child = V.reshape(R, N, hi - lo, 3).max(axis=-1)
+        V = g[..., lo:hi] + s[..., lo:hi] * best_child
+    return V
+
+
+def choose(values: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """Index of the best move, ties broken by the largest key (uniform at random)."""
+    best = values.max(axis=-1, keepdims=True)
+    tied = values >= best - TIE_TOLERANCE
+    return np.where(tied, keys, -1.0).argmax(axis=-1)
+
+
+def decide(
+    grid: Grid,
+    params: PlannerParams,
+    maps: SearchMaps,
+    committed: np.ndarray,
+    alive: np.ndarray,
+    t: int,
+    keys: np.ndarray,
+) -> np.ndarray:
+    """Next committed state of every vehicle, ``(R, N)``; dead vehicles keep theirs."""
+    candidates = grid.succ[committed]  # (R, N, 3)
+    if params.kind == "random":
+        move = np.where(candidates != grid.sentinel, keys, -1.0).argmax(axis=-1)
+    elif params.kind == "lookahead":
+        move = choose(decision_values(grid, params, maps, committed, alive, t), keys)
+    else:
+        raise ValueError(f"unknown decision kind {params.kind!r}")
+    nxt = np.take_along_axis(candidates, move[..., None], axis=-1)[..., 0]
+    return np.where(alive, nxt, committed)

@@ -1,0 +1,65 @@
+"""The four rewards of the multi-objective decision (paper Sec. III-A) and n-bar.
+
+All functions are vectorised: map arguments carry leading run axes, cell arguments are
+integer index arrays. Cell index ``C`` (one past the last) is the sentinel of impossible
+look-ahead nodes; callers pad maps with one extra column for it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .grid import UNREACHABLE
+
+
+def target_confirmation_reward(
+    P: np.ndarray, zeta: np.ndarray, pc: float, pf: float, beta: float, pi_t: float
+) -> np.ndarray:
+    """rho_f, eq. 17: chance of a new confirmation, ``[(pc - pf) p + pf] pi_t``."""
+    return np.where(~zeta & (P >= beta), ((pc - pf) * P + pf) * pi_t, 0.0)
+
+
+def exploration_reward(chi: np.ndarray) -> np.ndarray:
+    """rho_e, eq. 18: expected certainty increase of one more scan."""
+    return 0.5 * (1.0 - chi)
+
+
+def n_bar(
+    P: np.ndarray, zeta: np.ndarray, live: np.ndarray, tau: int, T_f: int
+) -> np.ndarray:
+    """Estimated targets one UAV can still identify after time tau.
+
+    ``(sum of p over unconfirmed cells) / live UAVs * max(T_f - tau, 0) / T_f``
+    (MODEL.md; the paper leaves n-bar undefined). Reduces the last axis.
+    """
+    remaining = np.where(zeta, 0.0, P).sum(axis=-1)
+    return remaining / np.maximum(live, 1) * (max(T_f - tau, 0) / T_f)
+
+
+def threat_avoidance_reward(
+    k: np.ndarray, nbar: np.ndarray, pi_v: float, pi_t: float
+) -> np.ndarray:
+    """rho_t, eq. 19: the terminal payoff kept by surviving the cell."""
+    return (1.0 - k) * (pi_v + nbar * pi_t)
+
+
+def rivaling_force(
+    reach: np.ndarray,
+    others: np.ndarray,
+    alive: np.ndarray,
+    cells: np.ndarray,
+    offset: float = 1.0,
+) -> np.ndarray:
+    """F_i at ``cells``, eqs. 26-27: ``sum over live j != i of 1 / (l_j + offset)``.
+
+    ``reach[s, c]`` are the least moves l from state s to cell c (see
+    :meth:`Grid.reach_steps`); ``others`` ``(R, N)`` the committed next states of all
+    vehicles, ``alive`` ``(R, N)``; ``cells`` ``(R, N, Q)`` the cells vehicle i asks
+    about. Returns ``(R, N, Q)``. Unreachable cells and dead vehicles exert no force.
+    """
+    R, N = others.shape
+    # l[r, j, i, q] = steps of vehicle j to the q-th cell of vehicle i
+    l = reach[others[:, :, None, None], cells[:, None, :, :]]
+    f = np.where(l == UNREACHABLE, 0.0, 1.0 / (l + offset))
+    mask = alive[:, :, None] & ~np.eye(N, dtype=bool)[None]  # (R, j, i)
+    return (f * mask[..., None]).sum(axis=1)

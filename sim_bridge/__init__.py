@@ -1,0 +1,1 @@
+"""The world (targets, threats, sensor and threat models) and the runners."""

@@ -1,0 +1,75 @@
+"""The ground truth of a run: where the targets and threats are, and what they do.
+
+Sensor and threat models turn a uniform draw into a reading or a kill, so that any runner
+(direct, or over MAVLink) that feeds them the run's streams gets the same outcomes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mission_ctrl.scenario import Scenario
+from mission_ctrl.search.maps import threat_map
+from mission_ctrl.search.seeding import stream
+
+
+def _distinct_cells(rng: np.random.Generator, n_cells: int, k: int) -> np.ndarray:
+    """k distinct cells uniformly at random (argsort of uniforms: stable across numpy)."""
+    return np.sort(np.argsort(rng.random(n_cells), kind="stable")[:k])
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Detection rate pc and false-alarm rate pf (eqs. 5-6)."""
+
+    pc: float
+    pf: float
+
+    def read(self, is_target: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Reading b = 1 with probability pc on a target cell, pf elsewhere."""
+        return u < np.where(is_target, self.pc, self.pf)
+
+
+@dataclass(frozen=True)
+class ThreatModel:
+    """Kill chance k per cell (eq. 3); one draw per UAV per step."""
+
+    k: np.ndarray  # (..., C)
+
+    def kills(self, k_here: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return u < k_here
+
+
+@dataclass(frozen=True)
+class World:
+    """Targets and threats of one run, drawn from the run's ``world`` stream."""
+
+    Lx: int
+    Ly: int
+    targets: np.ndarray  # cell indices, sorted
+    threats: np.ndarray  # cell indices, sorted
+    threat: np.ndarray  # k per cell, eq. 3
+
+    @classmethod
+    def draw(cls, scenario: Scenario, seed: int, run: int) -> World:
+        s = scenario
+        rng = stream(seed, run, "world")
+        C = s.Lx * s.Ly
+        targets = _distinct_cells(rng, C, s.targets)
+        threats = _distinct_cells(rng, C, s.M)
+        k = threat_map(s.Lx, s.Ly, threats, s.pkill, s.phi, s.attack_metric)
+        return cls(Lx=s.Lx, Ly=s.Ly, targets=targets, threats=threats, threat=k)
+
+    @property
+    def target_mask(self) -> np.ndarray:
+        m = np.zeros(self.Lx * self.Ly, dtype=bool)
+        m[self.targets] = True
+        return m
+
+
+def world_draws(scenario: Scenario, seed: int, run: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor and threat uniforms of one run, each ``(T_f, N)`` (step-major)."""
+    shape = (scenario.T_f, scenario.N)
+    return stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape)
