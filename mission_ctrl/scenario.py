@@ -156,7 +156,7 @@ def _coerce(key: str, value: Any) -> Any:
 
 def _check_key(key: str) -> None:
     if key not in _FIELDS:
-        close = difflib.get_close_matches(key, list(_FIELDS), n=1)
+        close = difflib.get_close_matches(key, list(_FIELDS), n=1, cutoff=0.5)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ScenarioError(f"{key}: unknown field{hint}")
 

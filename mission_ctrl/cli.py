@@ -1,0 +1,162 @@
+"""``coopsearch``: the one command for users.
+
+Subcommands:
+  experiment  Monte Carlo of the paper's strategies (direct runner), with figures
+  scenario    print a resolved scenario as TOML (a starting point for --scenario FILE)
+
+Bad input (a scenario that breaks a rule, a misspelt key, an unreadable file) ends with
+one line on stderr and exit status 2; nothing runs before the scenario is valid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+from . import scenario as sc
+
+EXIT_USAGE = 2
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def _add_scenario_args(p: argparse.ArgumentParser) -> None:
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--preset", metavar="NAME", help="built-in scenario (default: paper)")
+    src.add_argument("--scenario", metavar="FILE", type=Path, help="scenario TOML file")
+    p.add_argument(
+        "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+        help="override a scenario key, e.g. --set T=4 --set pkill=0.1 (repeatable)",
+    )
+
+
+def _resolve(args: argparse.Namespace, extra: dict | None = None) -> sc.Scenario:
+    if args.scenario is not None:
+        base = sc.load(args.scenario)
+    else:
+        base = sc.preset(args.preset or "paper")
+    s = sc.apply_sets(base, args.sets)
+    if extra:
+        s = sc.from_dict({k: v for k, v in extra.items() if v is not None}, s)
+    return s
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    s = _resolve(args)
+    sys.stdout.write(s.to_toml())
+    return 0
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    from sim_bridge import experiment as ex
+
+    strategies = args.strategies.split(",") if args.strategies else None
+    s = _resolve(args, {"runs": args.runs, "seed": args.seed, "strategies": strategies})
+    if args.ablation:
+        s = sc.validate(ex.ablation_scenario(s))
+    out = args.out or Path(f"coopsearch-experiment-{time.strftime('%Y%m%d-%H%M%S')}")
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out}: exists and is not a folder")
+
+    from tqdm import tqdm
+
+    batches = -(-s.runs // ex.BATCH)
+    bar = tqdm(
+        total=len(s.strategies) * batches * s.T_f, unit="step", disable=args.quiet or None,
+        desc="experiment", dynamic_ncols=True,
+    )
+    current = {"name": None}
+
+    def on_step(strategy: str, t: int) -> None:
+        if current["name"] != strategy:
+            current["name"] = strategy
+            bar.set_postfix_str(strategy)
+        bar.update(1)
+
+    t0 = time.perf_counter()
+    try:
+        results = ex.run_experiment(s, out, on_step=on_step)
+    finally:
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    print(f"\n{s.name}: {s.runs} runs x {s.T_f} steps, seed {s.seed}, {elapsed:.2f} s")
+    print(f"values at t = {s.T_f} (mean ± 95% half-width):")
+    print(ex.final_table(results))
+    by_name = {r.strategy: r for r in results}
+    pairs = [(a, b) for a, b in (("cooperative", "greedy"), ("greedy", "random"))
+             if a in by_name and b in by_name]
+    if pairs and s.runs > 1:
+        print("\npaired differences on the same environments (found; uncertainty):")
+        for a, b in pairs:
+            f = ex.paired_comparison(by_name[a], by_name[b], "found")
+            u = ex.paired_comparison(by_name[b], by_name[a], "uncertainty")
+            print(
+                f"  {a} - {b}: found {f['mean']:+.2f} (t = {f['t']:.1f}, "
+                f"{f['wins']} wins / {f['losses']} losses); uncertainty "
+                f"{-u['mean']:+.4f} (t = {u['t']:.1f})"
+            )
+    print(f"\nwrote {out}/: summary.csv runs.csv config.toml figures.png")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="coopsearch",
+        description="Decentralized cooperative UAV search (Yang, Minai, Polycarpou): "
+        "planner, Monte Carlo experiments, MAVLink mission control.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser(
+        "experiment", help="Monte Carlo of the strategies; writes CSVs and figures",
+        description="Run every strategy on the same random environments (direct runner, "
+        "no MAVLink) and write summary.csv, runs.csv, config.toml and figures.png.",
+    )
+    _add_scenario_args(p)
+    p.add_argument("--runs", type=int, help="Monte Carlo runs (scenario key runs)")
+    p.add_argument("--seed", type=int, help="base seed; run r uses (seed, r) (key seed)")
+    p.add_argument(
+        "--strategies", metavar="LIST",
+        help="comma-separated: cooperative, greedy, random, or variants such as "
+        "cooperative:T=2:w_c=0",
+    )
+    p.add_argument(
+        "--ablation", action="store_true",
+        help="also run cooperative with w_c=0 and with T=1, 2, 4",
+    )
+    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_experiment)
+
+    p = sub.add_parser(
+        "scenario", help="print the resolved scenario as TOML",
+        description="Print a preset or file with --set overrides applied, as TOML.",
+    )
+    _add_scenario_args(p)
+    p.set_defaults(func=cmd_scenario)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (sc.ScenarioError, CliError) as e:
+        print(f"coopsearch: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("coopsearch: interrupted; files written so far are kept", file=sys.stderr)
+        return 130
+    except OSError as e:
+        print(f"coopsearch: error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

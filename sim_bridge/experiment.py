@@ -1,0 +1,217 @@
+"""The Monte Carlo experiment of the paper's Section V: strategies x runs x steps.
+
+Every strategy meets the same environments (run r of seed S has the same targets,
+threats and sensor/threat draws for all strategies), so strategies compare pairwise.
+Results are written as they complete: ``config.toml`` first, then ``summary.csv`` and
+``runs.csv`` after each strategy, ``figures.png`` at the end.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from mission_ctrl.scenario import Scenario, validate
+
+from .direct import METRICS, RunMetrics, run_batch
+
+SUMMARY_COLUMNS = (
+    "strategy", "t", "runs", "found_mean", "found_std", "true_mean", "false_mean",
+    "uncertainty_mean", "uncertainty_std", "alive_mean",
+)
+RUNS_COLUMNS = ("strategy", "run", "found", "true", "false", "uncertainty", "alive")
+ABLATION = ("cooperative:w_c=0", "cooperative:T=1", "cooperative:T=2", "cooperative:T=4")
+BATCH = 64  # runs stepped together; bounds memory, amortises numpy overhead
+
+
+@dataclass
+class StrategyResult:
+    strategy: str
+    metrics: RunMetrics
+
+    def summary_rows(self) -> list[dict]:
+        m = self.metrics
+        n = len(m.runs)
+        ddof = 1 if n > 1 else 0
+        rows = []
+        for t in range(m.found.shape[1]):
+            rows.append({
+                "strategy": self.strategy,
+                "t": t,
+                "runs": n,
+                "found_mean": m.found[:, t].mean(),
+                "found_std": m.found[:, t].std(ddof=ddof),
+                "true_mean": m.true[:, t].mean(),
+                "false_mean": m.false[:, t].mean(),
+                "uncertainty_mean": m.uncertainty[:, t].mean(),
+                "uncertainty_std": m.uncertainty[:, t].std(ddof=ddof),
+                "alive_mean": m.alive[:, t].mean(),
+            })
+        return rows
+
+    def run_rows(self) -> list[dict]:
+        f = self.metrics.final()
+        return [
+            {"strategy": self.strategy, "run": int(r), **{k: f[k][i] for k in METRICS}}
+            for i, r in enumerate(self.metrics.runs)
+        ]
+
+
+def with_ablation(strategies: Sequence[str]) -> tuple[str, ...]:
+    """The strategies plus cooperative without rivaling force and with T = 1, 2, 4."""
+    out = list(strategies)
+    if "cooperative" not in out:
+        out.append("cooperative")
+    out += [a for a in ABLATION if a not in out]
+    return tuple(out)
+
+
+def run_strategy(
+    scenario: Scenario,
+    strategy: str,
+    on_step: Callable[[int], None] | None = None,
+    batch: int = BATCH,
+) -> StrategyResult:
+    """All runs of one strategy, in batches of ``batch`` runs."""
+    parts = []
+    for lo in range(0, scenario.runs, batch):
+        runs = range(lo, min(lo + batch, scenario.runs))
+        parts.append(run_batch(scenario, strategy, runs, on_step=on_step))
+    merged = RunMetrics(
+        runs=np.concatenate([p.runs for p in parts]),
+        **{m: np.concatenate([getattr(p, m) for p in parts]) for m in METRICS},
+    )
+    return StrategyResult(strategy, merged)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _write_csv(path: Path, columns: Sequence[str], rows: list[dict], append: bool) -> None:
+    with path.open("a" if append else "w", newline="") as f:
+        w = csv.writer(f)
+        if not append:
+            w.writerow(columns)
+        for row in rows:
+            w.writerow([_fmt(row[c]) for c in columns])
+        f.flush()
+
+
+class ExperimentWriter:
+    """Writes an experiment folder incrementally, so an interruption keeps what is done."""
+
+    def __init__(self, out: Path, scenario: Scenario) -> None:
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "config.toml").write_text(scenario.to_toml(), encoding="utf-8")
+        self.started = False
+
+    def add(self, result: StrategyResult) -> None:
+        _write_csv(self.out / "summary.csv", SUMMARY_COLUMNS, result.summary_rows(), self.started)
+        _write_csv(self.out / "runs.csv", RUNS_COLUMNS, result.run_rows(), self.started)
+        self.started = True
+
+
+def final_table(results: Sequence[StrategyResult]) -> str:
+    """Plain-text table of the final-step values, mean and 95% half-width per strategy."""
+    head = f"{'strategy':<22} {'found':>13} {'true':>6} {'false':>6} {'uncertainty':>16} {'alive':>6}"
+    lines = [head, "-" * len(head)]
+    for r in results:
+        m = r.metrics
+        n = len(m.runs)
+
+        def ci(a: np.ndarray) -> float:
+            return 1.96 * a.std(ddof=1) / math.sqrt(n) if n > 1 else 0.0
+
+        f, u = m.found[:, -1], m.uncertainty[:, -1]
+        lines.append(
+            f"{r.strategy:<22} {f.mean():6.2f} ±{ci(f):5.2f} {m.true[:, -1].mean():6.2f} "
+            f"{m.false[:, -1].mean():6.2f} {u.mean():7.4f} ±{ci(u):6.4f} {m.alive[:, -1].mean():6.2f}"
+        )
+    return "\n".join(lines)
+
+
+def paired_comparison(a: StrategyResult, b: StrategyResult, metric: str) -> dict:
+    """Paired difference a - b of a final metric over the same runs (same environments)."""
+    assert np.array_equal(a.metrics.runs, b.metrics.runs)
+    d = getattr(a.metrics, metric)[:, -1] - getattr(b.metrics, metric)[:, -1]
+    n = len(d)
+    sd = d.std(ddof=1) if n > 1 else 0.0
+    se = sd / math.sqrt(n) if n > 1 else 0.0
+    return {
+        "mean": float(d.mean()),
+        "se": float(se),
+        "t": float(d.mean() / se) if se > 0 else (math.inf if d.mean() else 0.0),
+        "wins": int((d > 0).sum()),
+        "losses": int((d < 0).sum()),
+        "n": n,
+    }
+
+
+def plot(results: Sequence[StrategyResult], path: Path, title: str = "") -> None:
+    """figures.png: found (fig. 2), residual uncertainty (fig. 3) and UAVs alive vs time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), constrained_layout=True)
+    panels = (
+        ("found", "targets found (cells with ζ = 1)", "Fig. 2 analogue"),
+        ("uncertainty", "residual uncertainty U(t), eq. 28", "Fig. 3 analogue"),
+        ("alive", "UAVs alive", "losses"),
+    )
+    for ax, (metric, ylabel, name) in zip(axes, panels):
+        for i, r in enumerate(results):
+            a = getattr(r.metrics, metric)
+            n = a.shape[0]
+            t = np.arange(a.shape[1])
+            mean = a.mean(axis=0)
+            half = 1.96 * a.std(axis=0, ddof=1) / math.sqrt(n) if n > 1 else np.zeros_like(mean)
+            color = f"C{i}"
+            ax.plot(t, mean, color=color, label=r.strategy)
+            ax.fill_between(t, mean - half, mean + half, color=color, alpha=0.2, linewidth=0)
+            if metric == "found":
+                ax.plot(t, r.metrics.true.mean(axis=0), color=color, linestyle=":", linewidth=1)
+        ax.set_xlabel("time step t")
+        ax.set_ylabel(ylabel)
+        ax.set_title(name)
+        ax.grid(alpha=0.3)
+    axes[0].plot([], [], color="gray", linestyle=":", label="true confirmations only")
+    axes[0].legend(fontsize=8)
+    n = results[0].metrics.found.shape[0] if results else 0
+    fig.suptitle(f"{title}: mean of {n} runs, bands = 95% confidence interval of the mean")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_experiment(
+    scenario: Scenario,
+    out: Path | None = None,
+    on_step: Callable[[str, int], None] | None = None,
+) -> list[StrategyResult]:
+    """Run every strategy of the scenario; write the folder ``out`` if given."""
+    scenario = validate(scenario)
+    writer = ExperimentWriter(out, scenario) if out is not None else None
+    results = []
+    for strategy in scenario.strategies:
+        step = (lambda t, s=strategy: on_step(s, t)) if on_step else None
+        result = run_strategy(scenario, strategy, on_step=step)
+        results.append(result)
+        if writer is not None:
+            writer.add(result)
+    if out is not None:
+        plot(results, Path(out) / "figures.png", title=scenario.name)
+    return results
+
+
+def ablation_scenario(scenario: Scenario) -> Scenario:
+    return replace(scenario, strategies=with_ablation(scenario.strategies))
