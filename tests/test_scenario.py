@@ -1,0 +1,122 @@
+"""Scenarios: the paper preset, TOML round trip, and every bad input refused up front."""
+
+import subprocess
+import sys
+
+import pytest
+
+from mission_ctrl import scenario as sc
+
+
+def test_paper_preset_is_section_v():
+    s = sc.preset("paper")
+    assert (s.N, s.Lx, s.Ly, s.targets, s.M) == (5, 20, 20, 20, 5)
+    assert (s.phi, s.pkill, s.pc, s.pf, s.theta, s.T, s.T_f, s.runs) == (
+        2.0, 0.2, 0.8, 0.1, 0.95, 3, 250, 50)
+    assert s.strategies == ("cooperative", "greedy", "random")
+
+
+def test_toml_round_trip_gives_the_same_scenario(tmp_path):
+    s = sc.apply_sets(sc.preset("paper"), ["T=4", "w_c=0.5", "strategies=greedy,random"])
+    f = tmp_path / "s.toml"
+    f.write_text(s.to_toml())
+    assert sc.load(f) == s
+
+
+def test_set_reads_like_the_paper():
+    s = sc.apply_sets(sc.preset("paper"), ["T=4", "pkill=0.1", "attack_metric=euclidean"])
+    assert s.T == 4 and s.pkill == 0.1 and s.attack_metric == "euclidean"
+    assert s.strategy_params("greedy").T == 1 and s.strategy_params("greedy").w_c == 0.0
+    assert s.strategy_params("cooperative:T=2:w_c=0").T == 2
+
+
+BAD = [
+    (["pc=0.1", "pf=0.2"], "pc"),
+    (["pc=0.1"], "pc"),  # equal to pf
+    (["Lx=3"], "Lx"),
+    (["Ly=2"], "Ly"),
+    (["targets=401"], "targets"),
+    (["pkill=1.5"], "pkill"),
+    (["pf=-0.1"], "pf"),
+    (["theta=2"], "theta"),
+    (["strategies=cooperative,sneaky"], "strategies"),
+    (["strategies=cooperative:Q=3"], "strategies"),
+    (["pk=0.3"], "pk"),
+    (["T=0"], "T"),
+    (["T=2.5"], "T"),
+    (["N=0"], "N"),
+    (["M=-1"], "M"),
+    (["force_offset=0"], "force_offset"),
+    (["confirm=maybe"], "confirm"),
+    (["attack_metric=manhattan"], "attack_metric"),
+    (["w_c=nan"], "w_c"),
+    (["w_e=abc"], "w_e"),
+    (["runs=0"], "runs"),
+    (["p0=1"], "p0"),
+]
+
+
+@pytest.mark.parametrize("sets, field", BAD)
+def test_bad_values_are_refused_naming_the_field(sets, field):
+    with pytest.raises(sc.ScenarioError) as e:
+        sc.apply_sets(sc.preset("paper"), sets)
+    assert str(e.value).startswith(field)
+    assert "\n" not in str(e.value)
+
+
+def test_a_misspelt_key_suggests_the_right_one(tmp_path):
+    f = tmp_path / "typo.toml"
+    f.write_text("pkil = 0.3\n")
+    with pytest.raises(sc.ScenarioError, match=r"pkil: unknown field \(did you mean 'pkill'\?\)"):
+        sc.load(f)
+
+
+def test_malformed_files_are_refused_with_the_file_name(tmp_path):
+    f = tmp_path / "broken.toml"
+    f.write_text("pc = = 3\n")
+    with pytest.raises(sc.ScenarioError, match="broken.toml: not valid TOML"):
+        sc.load(f)
+    with pytest.raises(sc.ScenarioError, match="no such scenario file"):
+        sc.load(tmp_path / "missing.toml")
+    f.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(sc.ScenarioError, match="broken.toml"):
+        sc.load(f)
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "mission_ctrl.cli", *args], capture_output=True, text=True,
+        timeout=120, cwd=cwd,
+    )
+
+
+@pytest.mark.parametrize("sets, field", BAD[:6] + BAD[8:11])
+def test_cli_refuses_bad_scenarios_in_one_line_with_status_2(sets, field, tmp_path):
+    args = [a for kv in sets for a in ("--set", kv)]
+    r = run_cli("experiment", *args, "--out", str(tmp_path / "out"))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"coopsearch: error: {field}")
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()  # refused before anything ran
+
+
+def test_cli_unknown_preset_and_missing_file(tmp_path):
+    r = run_cli("experiment", "--preset", "nope")
+    assert r.returncode == 2 and "unknown preset 'nope'" in r.stderr
+    r = run_cli("experiment", "--scenario", str(tmp_path / "x.toml"))
+    assert r.returncode == 2 and "no such scenario file" in r.stderr
+
+
+def test_scenario_command_prints_loadable_toml(tmp_path):
+    r = run_cli("scenario", "--set", "T=5")
+    assert r.returncode == 0
+    f = tmp_path / "s.toml"
+    f.write_text(r.stdout)
+    assert sc.load(f).T == 5
+
+
+@pytest.mark.parametrize("command", ["experiment", "scenario"])
+def test_every_subcommand_has_help(command):
+    r = run_cli(command, "--help")
+    assert r.returncode == 0 and "--set" in r.stdout
