@@ -88,8 +88,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     print(f"values at t = {s.T_f} (mean ± 95% half-width):")
     print(ex.final_table(results))
     by_name = {r.strategy: r for r in results}
-    pairs = [(a, b) for a, b in (("cooperative", "greedy"), ("greedy", "random"))
-             if a in by_name and b in by_name]
+    wanted = [("cooperative", "greedy"), ("greedy", "random")]
+    wanted += [(v, "cooperative") for v in by_name if v.startswith("cooperative:")]
+    pairs = [(a, b) for a, b in wanted if a in by_name and b in by_name]
     if pairs and s.runs > 1:
         print("\npaired differences on the same environments (found; uncertainty):")
         for a, b in pairs:

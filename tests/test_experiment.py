@@ -81,3 +81,9 @@ def test_cooperative_beats_greedy_beats_random_on_the_paper_preset():
         assert found["mean"] > 0 and found["t"] > 5, (better, worse, found)
         assert unc["mean"] > 0 and unc["t"] > 5, (better, worse, unc)
         assert found["wins"] > 2 * found["losses"]
+        # and the mean curves are ordered at every step once the search is under way
+        tail = slice(25, None)
+        assert (res[better].metrics.found.mean(0)[tail] > res[worse].metrics.found.mean(0)[tail]).all()
+        assert (
+            res[better].metrics.uncertainty.mean(0)[tail] < res[worse].metrics.uncertainty.mean(0)[tail]
+        ).all()
