@@ -26,8 +26,10 @@ def beta(pc: float, pf: float, theta: float) -> float:
 
 def bayes_update(p: np.ndarray, b: np.ndarray, pc: float, pf: float) -> np.ndarray:
     """Posterior target probability after reading ``b`` (1 = detection), eq. 7."""
-    pos = pc * p / (pc * p + pf * (1.0 - p))  # Lambda_1
-    neg = (1.0 - pc) * p / ((1.0 - pf) * (1.0 - p) + (1.0 - pc) * p)  # Lambda_2
+    # with a perfect sensor (pc = 1 or pf = 0) the branch not taken may be 0/0: ignore it
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pos = pc * p / (pc * p + pf * (1.0 - p))  # Lambda_1
+        neg = (1.0 - pc) * p / ((1.0 - pf) * (1.0 - p) + (1.0 - pc) * p)  # Lambda_2
     return np.where(b, pos, neg)
 
 
