@@ -15,9 +15,8 @@ import numpy as np
 from mission_ctrl.scenario import Scenario
 from mission_ctrl.search.fleet import Fleet
 from mission_ctrl.search.grid import make_grid
-from mission_ctrl.search.maps import SearchMaps, uncertainty
-from mission_ctrl.search.planner import decide
 from mission_ctrl.search.seeding import tie_keys
+from mission_ctrl.search.session import SearchSession
 
 from .world import SensorModel, World, world_draws
 
@@ -40,6 +39,47 @@ class RunMetrics:
         return {m: getattr(self, m)[:, -1] for m in METRICS}
 
 
+class DirectRun:
+    """R runs of one strategy stepped together; :meth:`step` advances one time step."""
+
+    def __init__(self, scenario: Scenario, strategy: str, runs: Sequence[int],
+                 seed: int | None = None) -> None:
+        s = self.scenario = scenario
+        self.seed = s.seed if seed is None else seed
+        self.runs = np.asarray(list(runs), dtype=np.int64)
+        self.grid = make_grid(s.Lx, s.Ly)
+        self.sensor = SensorModel(s.pc, s.pf)
+        self.worlds = [World.draw(s, self.seed, int(r)) for r in self.runs]
+        self.is_target = np.stack([w.target_mask for w in self.worlds])  # (R, C)
+        threat = np.stack([w.threat for w in self.worlds])
+        self.session = SearchSession(
+            self.grid, s.strategy_params(strategy), threat, s.N, s.p0, s.confirm
+        )
+        draws = [world_draws(s, self.seed, int(r)) for r in self.runs]
+        self.u_sensor = np.stack([d[0] for d in draws])  # (R, T_f, N)
+        self.u_threat = np.stack([d[1] for d in draws])
+        self.keys = np.stack([tie_keys(self.seed, int(r), s.T_f, s.N) for r in self.runs])
+
+    @property
+    def t(self) -> int:
+        return self.session.t
+
+    def metrics(self) -> dict[str, np.ndarray]:
+        return self.session.metrics(self.is_target)
+
+    def step(self) -> None:
+        ses, t = self.session, self.session.t
+        ses.decide(self.keys[:, t])
+        cells = ses.advance()  # (R, N) the cells just entered
+        alive = ses.fleet.alive
+        for i in range(ses.N):  # scans of one cell are applied one after another
+            live = np.flatnonzero(alive[:, i])
+            c = cells[live, i]
+            ses.scan(i, live, c, self.sensor.read(self.is_target[live, c], self.u_sensor[live, t, i]))
+        k_here = np.take_along_axis(ses.maps.threat, cells, axis=1)
+        ses.lose(alive & (self.u_threat[:, t] < k_here))
+
+
 def run_batch(
     scenario: Scenario,
     strategy: str,
@@ -49,53 +89,24 @@ def run_batch(
     on_step: Callable[[int], None] | None = None,
 ) -> RunMetrics:
     """Run ``strategy`` on the given run indices of ``seed`` (default: the scenario's)."""
-    s = scenario
-    seed = s.seed if seed is None else seed
-    runs = np.asarray(list(runs), dtype=np.int64)
-    R, N, T_f, C = len(runs), s.N, s.T_f, s.Lx * s.Ly
-    grid = make_grid(s.Lx, s.Ly)
-    params = s.strategy_params(strategy)
-    sensor = SensorModel(s.pc, s.pf)
-
-    worlds = [World.draw(s, seed, int(r)) for r in runs]
-    is_target = np.stack([w.target_mask for w in worlds])  # (R, C)
-    maps = SearchMaps.initial(np.stack([w.threat for w in worlds]), s.p0, 0.0, s.theta)
-    draws = [world_draws(s, seed, int(r)) for r in runs]
-    u_sensor = np.stack([d[0] for d in draws])  # (R, T_f, N)
-    u_threat = np.stack([d[1] for d in draws])
-    keys = np.stack([tie_keys(seed, int(r), T_f, N) for r in runs])  # (R, T_f, N, 3)
-    fleet = Fleet.start(grid, N, R)
-
+    run = DirectRun(scenario, strategy, runs, seed)
+    R, T_f, N = len(run.runs), scenario.T_f, scenario.N
     out = {m: np.zeros((R, T_f + 1)) for m in METRICS}
     paths = np.zeros((R, T_f + 1, N), dtype=np.int64) if record_paths else None
-    rr = np.arange(R)
 
     def record(t: int) -> None:
-        zeta = maps.confirmed
-        out["found"][:, t] = zeta.sum(axis=1)
-        out["true"][:, t] = (zeta & is_target).sum(axis=1)
-        out["false"][:, t] = (zeta & ~is_target).sum(axis=1)
-        out["uncertainty"][:, t] = uncertainty(maps.certainty)
-        out["alive"][:, t] = fleet.alive.sum(axis=1)
+        for m, v in run.metrics().items():
+            out[m][:, t] = v
         if paths is not None:
-            paths[:, t] = fleet.current
+            paths[:, t] = run.session.fleet.current
 
     record(0)
     for t in range(T_f):
-        decided = decide(grid, params, maps, fleet.committed, fleet.alive, t, keys[:, t])
-        fleet.advance(decided)
-        cells = grid.cell_of[fleet.current]  # (R, N) the cells just entered
-        for i in range(N):  # scans of one cell are applied one after another
-            live = np.flatnonzero(fleet.alive[:, i])
-            c = cells[live, i]
-            b = sensor.read(is_target[live, c], u_sensor[live, t, i])
-            maps.apply_scan(live, c, b, s.pc, s.pf, s.theta, s.confirm)
-        killed = fleet.alive & (u_threat[:, t] < maps.threat[rr[:, None], cells])
-        fleet.alive &= ~killed
+        run.step()
         record(t + 1)
         if on_step is not None:
             on_step(t + 1)
-    return RunMetrics(runs=runs, paths=paths, **out)
+    return RunMetrics(runs=run.runs, paths=paths, **out)
 
 
 def run_reference(

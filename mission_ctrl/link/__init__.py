@@ -1,0 +1,17 @@
+"""MAVLink to a team of vehicles, one module per microservice.
+
+- :mod:`.transport`: UDP endpoints (``udpin:``/``udpout:``), per-peer parsing, counters;
+- :mod:`.ground`: :class:`GroundLink`, the receive loop, vehicles' states, scans;
+- :mod:`.heartbeat`: who is there and who is lost (termination heartbeat or silence);
+- :mod:`.command`: COMMAND_LONG / COMMAND_INT with acks and retries;
+- :mod:`.action`: arm, modes, takeoff, reposition, RTL, land;
+- :mod:`.telemetry`: SET_MESSAGE_INTERVAL for the streams the planner needs;
+- :mod:`.mission`: upload, download, clear, set current, with the spec's timeouts;
+- :mod:`.flavours`: ArduPilot and PX4 differences, one class each.
+"""
+
+from .base import LinkError, Transaction
+from .ground import GroundLink
+from .transport import EndpointError
+
+__all__ = ["EndpointError", "GroundLink", "LinkError", "Transaction"]

@@ -1,0 +1,65 @@
+"""The action service (ground side): arm, modes, takeoff, reposition, RTL, land.
+
+Each function returns a :class:`CommandTx` for :meth:`GroundLink.run`; the flavour of the
+vehicle (from its heartbeat) picks the mode numbers.
+"""
+
+from __future__ import annotations
+
+import math
+
+from coopsearch_dialect import mavlink
+
+from .command import CommandTx
+from .flavours import Flavour
+
+NAN = math.nan
+
+
+def arm(sysid: int, force: bool = False, **kw) -> CommandTx:
+    return CommandTx(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                     [1.0, 21196.0 if force else 0.0], **kw)
+
+
+def disarm(sysid: int, **kw) -> CommandTx:
+    return CommandTx(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [0.0, 0.0], **kw)
+
+
+def set_mode(sysid: int, flavour: Flavour, mode: str, **kw) -> CommandTx:
+    return CommandTx(sysid, mavlink.MAV_CMD_DO_SET_MODE, list(flavour.set_mode_params(mode)), **kw)
+
+
+def takeoff(sysid: int, altitude: float, **kw) -> CommandTx:
+    """MAV_CMD_NAV_TAKEOFF to ``altitude`` m above home, here (lat/lon NaN)."""
+    return CommandTx(sysid, mavlink.MAV_CMD_NAV_TAKEOFF, [0.0, NAN, NAN, NAN, NAN, NAN, altitude], **kw)
+
+
+def reposition(sysid: int, lat: float, lon: float, alt: float, yaw: float = NAN,
+               speed: float = -1.0, **kw) -> CommandTx:
+    """MAV_CMD_DO_REPOSITION as COMMAND_INT in the relative-altitude frame (GUIDED goto)."""
+    return CommandTx(
+        sysid, mavlink.MAV_CMD_DO_REPOSITION,
+        [speed, float(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), NAN, yaw, lat, lon, alt],
+        frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, **kw,
+    )
+
+
+def change_speed(sysid: int, speed: float, **kw) -> CommandTx:
+    return CommandTx(sysid, mavlink.MAV_CMD_DO_CHANGE_SPEED, [1.0, speed, -1.0, 0.0], **kw)
+
+
+def return_to_launch(sysid: int, **kw) -> CommandTx:
+    return CommandTx(sysid, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, [], **kw)
+
+
+def land(sysid: int, **kw) -> CommandTx:
+    return CommandTx(sysid, mavlink.MAV_CMD_NAV_LAND, [0.0, NAN, NAN, NAN, NAN, NAN, NAN], **kw)
+
+
+def mission_start(sysid: int, first: int = 0, last: int = 0, **kw) -> CommandTx:
+    return CommandTx(sysid, mavlink.MAV_CMD_MISSION_START, [float(first), float(last)], **kw)
+
+
+def terminate(sysid: int, **kw) -> CommandTx:
+    """MAV_CMD_DO_FLIGHTTERMINATION: how the world shoots down an external vehicle."""
+    return CommandTx(sysid, mavlink.MAV_CMD_DO_FLIGHTTERMINATION, [1.0], **kw)

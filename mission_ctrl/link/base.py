@@ -1,0 +1,57 @@
+"""Transactions: one exchange with one vehicle (a command, a mission transfer), with its
+own timeouts and retries, advanced by the link's single receive loop.
+
+A transaction never blocks: the link hands it every message from its vehicle
+(:meth:`handle`) and the time (:meth:`tick`); it sends through the link and sets ``done``
+(with ``error`` when it failed). Many transactions with many vehicles run side by side in
+one thread, and tests can drive them with a fake clock.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .ground import GroundLink
+
+
+class Transaction:
+    """Base class: subclasses implement ``start``, ``handle`` and ``tick``."""
+
+    def __init__(self, sysid: int) -> None:
+        self.sysid = sysid
+        self.done = False
+        self.error: str | None = None
+        self.result: Any = None
+        self.link: GroundLink | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.done and self.error is None
+
+    def attach(self, link: GroundLink, now: float) -> None:
+        self.link = link
+        self.start(now)
+
+    def send(self, msg: Any) -> None:
+        assert self.link is not None
+        self.link.send(msg, self.sysid)
+
+    def finish(self, result: Any = None) -> None:
+        self.done, self.result = True, result
+
+    def fail(self, error: str) -> None:
+        self.done, self.error = True, error
+
+    def start(self, now: float) -> None:
+        raise NotImplementedError
+
+    def handle(self, msg: Any, now: float) -> None:
+        raise NotImplementedError
+
+    def tick(self, now: float) -> None:
+        raise NotImplementedError
+
+
+class LinkError(RuntimeError):
+    """A vehicle that does not answer or refuses; the message says which and why."""

@@ -1,0 +1,171 @@
+"""One ground endpoint talking to a team of vehicles.
+
+:class:`GroundLink` owns the sockets, the vehicles' states, the running transactions and
+the scan receiver. Everything advances in :meth:`pump`: receive what has arrived, fold it
+into the vehicles' states, acknowledge and collect scans, hand messages to transactions,
+let transactions retry, send the GCS heartbeat, declare silent vehicles lost. Blocking
+helpers (:meth:`run`, :meth:`wait_for`) pump until their condition holds or time runs out.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Iterable, Sequence
+
+from coopsearch_dialect import MSG_ID_SCAN, Scan, ScanReceiver
+
+from .base import LinkError, Transaction
+from .heartbeat import (
+    GCS_HEARTBEAT_PERIOD,
+    HEARTBEAT_TIMEOUT,
+    VehicleState,
+    check_silence,
+    gcs_heartbeat,
+    update_state,
+)
+from .transport import GCS_SYSID, Transport
+
+
+class GroundLink:
+    """The ground side of the team's MAVLink.
+
+    ``endpoints``: connection strings (``udpin:127.0.0.1:14550``, one per vehicle or one
+    shared); ``team``: the system ids to fly (messages from others are counted and
+    ignored; ``None`` accepts any system that sends a vehicle heartbeat).
+    """
+
+    def __init__(
+        self,
+        endpoints: Sequence[str],
+        team: Iterable[int] | None = None,
+        heartbeat_timeout: float = HEARTBEAT_TIMEOUT,
+        clock: Callable[[], float] = time.monotonic,
+        on_scan: Callable[[Scan], None] | None = None,
+    ) -> None:
+        self.transport = Transport(endpoints)
+        self.clock = clock
+        self.heartbeat_timeout = heartbeat_timeout
+        self.fixed_team = team is not None
+        self.vehicles: dict[int, VehicleState] = {s: VehicleState(s) for s in (team or ())}
+        self.transactions: list[Transaction] = []
+        self.scans = ScanReceiver()
+        self.on_scan = on_scan
+        self.new_scans: list[Scan] = []
+        self.sysid = GCS_SYSID
+        self._next_heartbeat = 0.0
+        self.listeners: list[Callable[[Any], None]] = []
+
+    @property
+    def counters(self):
+        return self.transport.counters
+
+    def close(self) -> None:
+        self.transport.close()
+
+    def __enter__(self) -> GroundLink:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # sending
+    def send(self, msg: Any, sysid: int | None = None) -> bool:
+        return self.transport.send(msg, sysid)
+
+    def start(self, tx: Transaction) -> Transaction:
+        """Begin a transaction; it advances with every :meth:`pump`."""
+        tx.attach(self, self.clock())
+        if not tx.done:
+            self.transactions.append(tx)
+        return tx
+
+    # the loop
+    def pump(self, timeout: float = 0.02) -> list[Any]:
+        """Receive for up to ``timeout`` s and advance everything; returns the messages."""
+        msgs = self.transport.receive(timeout)
+        now = self.clock()
+        for m in msgs:
+            self._dispatch(m, now)
+        for tx in list(self.transactions):
+            if not tx.done:
+                tx.tick(now)
+        self.transactions = [tx for tx in self.transactions if not tx.done]
+        if now >= self._next_heartbeat:
+            self._next_heartbeat = now + GCS_HEARTBEAT_PERIOD
+            self.send(gcs_heartbeat())
+        for v in self.vehicles.values():
+            check_silence(v, now, self.heartbeat_timeout)
+        return msgs
+
+    def _dispatch(self, m: Any, now: float) -> None:
+        sysid = m.get_srcSystem()
+        v = self.vehicles.get(sysid)
+        if v is None:
+            if self.fixed_team or m.get_type() != "HEARTBEAT" or m.type == 6:  # 6 = GCS
+                self.counters.unknown_system += 1
+                return
+            v = self.vehicles[sysid] = VehicleState(sysid)
+        if v.lost is not None and v.lost.startswith("silent"):
+            v.lost = v.lost_at = None  # heard again after a silence: back in the team
+        update_state(v, m, now)
+        if m.get_msgId() == MSG_ID_SCAN:
+            self.send(self.scans.ack_for(m), sysid)
+            scan = self.scans.accept(m)
+            if scan is not None:
+                self.new_scans.append(scan)
+                if self.on_scan is not None:
+                    self.on_scan(scan)
+        for tx in self.transactions:
+            if tx.sysid == sysid and not tx.done:
+                tx.handle(m, now)
+        for fn in self.listeners:
+            fn(m)
+
+    def take_scans(self) -> list[Scan]:
+        """Scans received since the last call, each exactly once."""
+        out, self.new_scans = self.new_scans, []
+        return out
+
+    def run(self, txs: Sequence[Transaction], timeout: float) -> list[Transaction]:
+        """Start ``txs`` and pump until all are done or ``timeout`` s passed."""
+        for tx in txs:
+            if tx.link is None:
+                self.start(tx)
+        deadline = self.clock() + timeout
+        while not all(tx.done for tx in txs) and self.clock() < deadline:
+            self.pump(0.01)
+        for tx in txs:
+            if not tx.done:
+                tx.fail("timed out")
+                if tx in self.transactions:
+                    self.transactions.remove(tx)
+        return list(txs)
+
+    def run_one(self, tx: Transaction, timeout: float = 30.0) -> Any:
+        """Run one transaction; raise LinkError naming the vehicle if it fails."""
+        self.run([tx], timeout)
+        if tx.error:
+            raise LinkError(f"vehicle {tx.sysid}: {tx.error}")
+        return tx.result
+
+    def wait_for(self, cond: Callable[[], bool], timeout: float, what: str) -> None:
+        """Pump until ``cond()`` holds; LinkError saying ``what`` was awaited otherwise."""
+        deadline = self.clock() + timeout
+        while not cond():
+            if self.clock() >= deadline:
+                raise LinkError(f"timed out after {timeout:g} s waiting for {what}")
+            self.pump(0.01)
+
+    def wait_heartbeats(self, timeout: float = 10.0) -> None:
+        """Until every team vehicle has sent a heartbeat (LinkError naming the missing)."""
+        deadline = self.clock() + timeout
+        while True:
+            missing = [s for s, v in self.vehicles.items() if v.last_heartbeat < 0]
+            if not missing:
+                return
+            if self.clock() >= deadline:
+                raise LinkError(
+                    f"no heartbeat from vehicle(s) {', '.join(map(str, missing))} "
+                    f"within {timeout:g} s"
+                )
+            self.pump(0.02)

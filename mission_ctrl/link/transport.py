@@ -1,0 +1,163 @@
+"""UDP endpoints of the ground side, in pymavlink connection-string form.
+
+``udpin:HOST:PORT`` listens (vehicles send to it; one port may serve many vehicles, which
+are told apart by system id and answered at their own address); ``udpout:HOST:PORT``
+sends first to a vehicle that listens. Each peer address gets its own MAVLink parser, so
+interleaved streams never corrupt one another. Bytes that do not parse are counted, never
+fatal.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+from coopsearch_dialect import mavlink
+
+GCS_SYSID = 255
+GCS_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
+
+
+class EndpointError(ValueError):
+    """A connection string that cannot be opened."""
+
+
+def parse_endpoint(spec: str) -> tuple[str, str, int]:
+    """``udpin:HOST:PORT`` / ``udpout:HOST:PORT`` -> (kind, host, port)."""
+    kind, _, rest = spec.partition(":")
+    host, _, port = rest.rpartition(":")
+    if kind not in ("udpin", "udpout") or not host or not port.isdigit():
+        raise EndpointError(
+            f"endpoint {spec!r}: expected udpin:HOST:PORT or udpout:HOST:PORT"
+        )
+    p = int(port)
+    if not 0 <= p <= 65535:
+        raise EndpointError(f"endpoint {spec!r}: port must be in 0..65535")
+    return kind, host, p
+
+
+@dataclass
+class LinkCounters:
+    """What the ground dropped, for the operator's link-health display."""
+
+    received: int = 0
+    bad_data: int = 0  # bytes that did not parse (garbage, bad CRC, truncated)
+    unknown_system: int = 0  # parsed messages from systems not in the team
+    sent: int = 0
+    send_errors: int = 0
+
+
+@dataclass
+class Endpoint:
+    """One UDP socket with per-peer parsers."""
+
+    spec: str
+    sock: socket.socket
+    peer: tuple[str, int] | None = None  # fixed peer for udpout
+    parsers: dict[tuple[str, int], Any] = field(default_factory=dict)
+
+    @classmethod
+    def open(cls, spec: str) -> Endpoint:
+        kind, host, port = parse_endpoint(spec)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        try:
+            if kind == "udpin":
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                sock.bind((host, port))
+                return cls(spec, sock)
+            addr = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4]
+            sock.bind(("127.0.0.1" if addr[0].startswith("127.") else "0.0.0.0", 0))
+            return cls(spec, sock, peer=(addr[0], addr[1]))
+        except OSError as e:
+            sock.close()
+            raise EndpointError(f"endpoint {spec!r}: {e.strerror or e}") from None
+
+    @property
+    def local_port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def parser(self, addr: tuple[str, int]) -> Any:
+        p = self.parsers.get(addr)
+        if p is None:
+            p = self.parsers[addr] = mavlink.MAVLink(None)
+            p.robust_parsing = True
+        return p
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class Transport:
+    """All ground endpoints; receives from any, sends to the address a system uses."""
+
+    def __init__(self, specs: Iterable[str]) -> None:
+        self.endpoints: list[Endpoint] = []
+        try:
+            for spec in specs:
+                self.endpoints.append(Endpoint.open(spec))
+        except EndpointError:
+            self.close()
+            raise
+        self.encoder = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self.routes: dict[int, tuple[Endpoint, tuple[str, int]]] = {}
+        self.counters = LinkCounters()
+
+    def close(self) -> None:
+        for ep in self.endpoints:
+            ep.close()
+
+    def fileno_map(self) -> dict[int, Endpoint]:
+        return {ep.sock.fileno(): ep for ep in self.endpoints}
+
+    def receive(self, timeout: float) -> list[Any]:
+        """Messages that arrive within ``timeout`` s (at least one wait, then all ready)."""
+        fds = self.fileno_map()
+        out: list[Any] = []
+        ready, _, _ = select.select(list(fds), [], [], max(timeout, 0.0))
+        for fd in ready:
+            ep = fds[fd]
+            while True:
+                try:
+                    data, addr = ep.sock.recvfrom(65535)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:  # e.g. ICMP port unreachable reported on a udpout socket
+                    break
+                try:
+                    msgs = ep.parser(addr).parse_buffer(data) or []
+                except Exception:  # a parser that chokes on garbage: drop, count, go on
+                    self.counters.bad_data += 1
+                    ep.parsers.pop(addr, None)
+                    continue
+                for m in msgs:
+                    if m.get_type() == "BAD_DATA":
+                        self.counters.bad_data += 1
+                        continue
+                    self.counters.received += 1
+                    self.routes[m.get_srcSystem()] = (ep, addr)
+                    out.append(m)
+        return out
+
+    def send(self, msg: Any, sysid: int | None = None) -> bool:
+        """Send to system ``sysid`` where it was last heard (or every udpout peer)."""
+        buf = msg.pack(self.encoder)
+        self.encoder.seq = (self.encoder.seq + 1) % 256
+        targets: list[tuple[Endpoint, tuple[str, int]]] = []
+        if sysid is not None and sysid in self.routes:
+            targets.append(self.routes[sysid])
+        else:
+            targets += [(ep, ep.peer) for ep in self.endpoints if ep.peer is not None]
+            if sysid is None:  # broadcast: also every peer ever heard
+                targets += [r for r in self.routes.values() if r not in targets]
+        ok = False
+        for ep, addr in targets:
+            try:
+                ep.sock.sendto(buf, addr)
+                self.counters.sent += 1
+                ok = True
+            except OSError:
+                self.counters.send_errors += 1
+        return ok
