@@ -2,6 +2,7 @@
 
 Subcommands:
   experiment  Monte Carlo of the paper's strategies (direct runner), with figures
+  run         one mission, in memory or over MAVLink, with its folder of results
   scenario    print a resolved scenario as TOML (a starting point for --scenario FILE)
 
 Bad input (a scenario that breaks a rule, a misspelt key, an unreadable file) ends with
@@ -105,6 +106,44 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress_bar(total: int, quiet: bool, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="step", disable=quiet or None, desc=desc, dynamic_ncols=True)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    s = _resolve(args, {"T_f": args.steps, "seed": args.seed})
+    sc.parse_strategy(args.strategy)  # refuse an unknown strategy before anything runs
+    out = args.out or Path(f"coopsearch-run-{time.strftime('%Y%m%d-%H%M%S')}")
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out}: exists and is not a folder")
+    bar = _progress_bar(s.T_f, args.quiet, f"{args.strategy} ({args.transport})")
+
+    def progress(t: int, m: dict, extra: str = "") -> None:
+        bar.n = t
+        post = f"found {int(m['found'][0])} alive {int(m['alive'][0])} U {float(m['uncertainty'][0]):.3f}"
+        bar.set_postfix_str(f"{post} {extra}".strip(), refresh=True)
+
+    try:
+        if args.transport == "direct":
+            from sim_bridge.single_run import run_direct
+
+            summary = run_direct(s, args.strategy, s.seed, out, progress)
+        else:
+            raise CliError("--transport mavlink is not available yet")
+    finally:
+        bar.close()
+    f = summary["final"]
+    print(
+        f"{s.name}, {args.strategy}, seed {s.seed}, {summary['transport']}: t = {summary['steps_done']}"
+        f"  found {f['found']} ({f['true']} true, {f['false']} false)  uncertainty "
+        f"{f['uncertainty']:.4f}  alive {f['alive']}/{s.N}"
+    )
+    print(f"wrote {out}/: run.csv summary.json config.toml map.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="coopsearch",
@@ -133,6 +172,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_experiment)
+
+    p = sub.add_parser(
+        "run", help="fly one search mission and write its folder",
+        description="Fly one mission of one strategy: in memory (--transport direct) or over "
+        "MAVLink. Writes run.csv (flushed every step), summary.json, config.toml, map.png.",
+    )
+    _add_scenario_args(p)
+    p.add_argument("--strategy", default="cooperative", help="cooperative, greedy, random or a variant")
+    p.add_argument("--seed", type=int, help="seed; the same as run 0 of an experiment with this seed")
+    p.add_argument("--steps", type=int, help="mission length T_f in steps")
+    p.add_argument("--transport", choices=("direct", "mavlink"), default="direct")
+    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
         "scenario", help="print the resolved scenario as TOML",

@@ -1,0 +1,83 @@
+"""One mission, step by step, writing its folder as it goes (``coopsearch run``).
+
+The direct transport steps world and planner in memory; run ``0`` of seed ``S`` is the
+same as run 0 of an experiment with seed ``S``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from mission_ctrl.scenario import Scenario
+
+from .direct import DirectRun
+from .output import RunWriter, plot_map
+
+
+def run_direct(
+    scenario: Scenario,
+    strategy: str,
+    seed: int,
+    out: Path,
+    progress: Callable[[int, dict], None] | None = None,
+) -> dict:
+    """Fly one direct run; returns the summary written to ``summary.json``."""
+    s = replace(scenario, strategies=(strategy,), runs=1, seed=seed)
+    run = DirectRun(s, strategy, [0], seed)
+    writer = RunWriter(out, s)
+    grid, ses = run.grid, run.session
+    cells = [[int(grid.cell_of[ses.fleet.current[0, i]])] for i in range(s.N)]
+    death = [None] * s.N
+    t0 = time.perf_counter()
+    error = None
+    try:
+        m = run.metrics()
+        writer.row(0, m)
+        if progress:
+            progress(0, m)
+        for t in range(s.T_f):
+            was = ses.fleet.alive[0].copy()
+            run.step()
+            for i in range(s.N):
+                if was[i]:
+                    cells[i].append(int(grid.cell_of[ses.fleet.current[0, i]]))
+                    if not ses.fleet.alive[0, i]:
+                        death[i] = t + 1
+            m = run.metrics()
+            writer.row(t + 1, m)
+            if progress:
+                progress(t + 1, m)
+    except KeyboardInterrupt:
+        error = "interrupted"
+        raise
+    finally:
+        writer.close()
+        world = run.worlds[0]
+        summary = {
+            "transport": "direct",
+            "strategy": strategy,
+            "seed": seed,
+            "steps": s.T_f,
+            "elapsed_s": time.perf_counter() - t0,
+            "error": error,
+            "targets": world.targets.tolist(),
+            "threats": world.threats.tolist(),
+            "vehicles": [
+                {"index": i, "alive": death[i] is None, "lost_at_step": death[i],
+                 "cells": cells[i]}
+                for i in range(s.N)
+            ],
+        }
+        summary = writer.summary(summary)
+        plot_map(
+            writer.out / "map.png", grid, s, ses.maps.target_probability[0],
+            ses.maps.confirmed[0], run.is_target[0], world.threats, cells,
+            [d is not None for d in death],
+            f"{s.name}, {strategy}, seed {seed}, t = {ses.t}",
+        )
+    return summary
