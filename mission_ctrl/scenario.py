@@ -66,6 +66,12 @@ class Scenario:
     pi_t: float = 1.0
     pi_v: float = 1.0
     force_offset: float = 1.0
+    # placement on the Earth, for missions over MAVLink and plan files
+    lat0: float = 47.397742  # origin: outer corner of cell (0, 0) (PX4 SITL's default home)
+    lon0: float = 8.545594
+    cell_size: float = 30.0  # metres
+    heading: float = 0.0  # degrees clockwise from north of the grid's +y axis
+    altitude: float = 30.0  # flight altitude above home, metres
     # experiment
     strategies: tuple[str, ...] = ("cooperative", "greedy", "random")
     runs: int = 50
@@ -82,6 +88,13 @@ class Scenario:
         """Planner parameters of a strategy spec such as ``greedy`` or ``cooperative:T=2``."""
         strategy, overrides = parse_strategy(spec)
         return strategy.params(self.planner_params(), overrides)
+
+    def geo(self):
+        """The grid's placement on the Earth (:class:`mission_ctrl.geo.GeoGrid`)."""
+        from .geo import GeoGrid
+
+        return GeoGrid(self.lat0, self.lon0, self.cell_size, self.Lx, self.Ly,
+                       heading=self.heading, altitude=self.altitude)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -195,6 +208,14 @@ def validate(s: Scenario) -> Scenario:
         raise bad("T_f", "at least one step")
     if s.force_offset <= 0:
         raise bad("force_offset", "must be > 0 (eq. 26 divides by l_j + offset, and l_j can be 0)")
+    if not -90.0 < s.lat0 < 90.0:
+        raise bad("lat0", "a latitude must be in (-90, 90)")
+    if not -180.0 <= s.lon0 <= 180.0:
+        raise bad("lon0", "a longitude must be in [-180, 180]")
+    if s.cell_size <= 0:
+        raise bad("cell_size", "must be > 0 metres")
+    if s.altitude <= 0:
+        raise bad("altitude", "must be > 0 metres above home")
     if s.runs < 1:
         raise bad("runs", "at least one run")
     if s.seed < 0:

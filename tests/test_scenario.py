@@ -53,6 +53,10 @@ BAD = [
     (["w_e=abc"], "w_e"),
     (["runs=0"], "runs"),
     (["p0=1"], "p0"),
+    (["lat0=91"], "lat0"),
+    (["lon0=200"], "lon0"),
+    (["cell_size=0"], "cell_size"),
+    (["altitude=0"], "altitude"),
 ]
 
 

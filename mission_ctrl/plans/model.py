@@ -298,7 +298,7 @@ class Plan:
         """The geofence as MAV_MISSION_TYPE_FENCE items: polygons, circles, then the return point.
 
         The same items MAVSDK's importer makes of the file: vertices in MAV_FRAME_GLOBAL with the
-        vertex count in param1, circles with the radius in param1.
+        vertex count in param1, circles with the radius in param1, autocontinue 0.
         """
         out: list[MissionItem] = []
         fence = mavlink.MAV_MISSION_TYPE_FENCE
@@ -306,25 +306,25 @@ class Plan:
             cmd = (mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if poly.inclusion
                    else mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
             for lat, lon in poly.vertices:
-                out.append(MissionItem(len(out), mavlink.MAV_FRAME_GLOBAL, cmd,
+                out.append(MissionItem(len(out), mavlink.MAV_FRAME_GLOBAL, cmd, autocontinue=0,
                                        param1=float(len(poly.vertices)), latitude=lat, longitude=lon,
                                        mission_type=fence))
         for c in self.circles:
             cmd = (mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if c.inclusion
                    else mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION)
-            out.append(MissionItem(len(out), mavlink.MAV_FRAME_GLOBAL, cmd, param1=c.radius,
+            out.append(MissionItem(len(out), mavlink.MAV_FRAME_GLOBAL, cmd, autocontinue=0, param1=c.radius,
                                    latitude=c.center[0], longitude=c.center[1], mission_type=fence))
         if self.breach_return is not None:
             b = self.breach_return
             out.append(MissionItem(len(out), mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                   mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, latitude=b.latitude,
+                                   mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT, autocontinue=0, latitude=b.latitude,
                                    longitude=b.longitude, altitude=b.altitude, mission_type=fence))
         return out
 
     def rally_items(self) -> list[MissionItem]:
         """Rally points as MAV_MISSION_TYPE_RALLY items (MAV_FRAME_GLOBAL_RELATIVE_ALT)."""
         return [MissionItem(i, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_CMD_NAV_RALLY_POINT,
-                            latitude=r.latitude, longitude=r.longitude, altitude=r.altitude,
+                            autocontinue=0, latitude=r.latitude, longitude=r.longitude, altitude=r.altitude,
                             mission_type=mavlink.MAV_MISSION_TYPE_RALLY)
                 for i, r in enumerate(self.rally_points)]
 

@@ -1,0 +1,312 @@
+"""The closed loop: fly a team through the cooperative search over MAVLink.
+
+:func:`prepare_team` takes every vehicle from the ground to its start cell (heartbeat,
+streams, arming with retries, takeoff); :class:`SearchController` then runs the paper's
+pipeline on live vehicles: each step it feeds the scans and deaths that arrived into the
+planner and sends every live vehicle its next waypoint (DO_REPOSITION in GUIDED); at the
+end :func:`return_team` sends the survivors home.
+
+Timing. The planner decides u(t+1) from the maps at time t, which include the deaths of
+step t. A death is known for sure only once the vehicle fails to report its scan of step
+t + 1 (a shot-down vehicle sends its last scan, then falls silent). So in ``strict`` mode
+(lockstep worlds: deterministic, equal to the direct run) the controller decides u(t+1)
+when every vehicle alive at t has either reported its scan of step t + 1 or been declared
+lost; the world holds its clock meanwhile. In free-running mode it decides as soon as
+the scans of step t are in, with the deaths known by then, and sends each vehicle its
+next waypoint the moment it reaches its current one, counting the decisions that were
+not ready in time (``late``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from coopsearch_dialect import Scan, mavlink
+
+from .geo import GeoGrid
+from .link import GroundLink, LinkError
+from .link import action, telemetry
+from .link.command import CommandTx
+from .search.grid import N_ORIENT
+from .search.session import SearchSession
+
+NOT_READY = (
+    mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+    mavlink.MAV_RESULT_DENIED,
+    mavlink.MAV_RESULT_FAILED,
+)
+
+
+@dataclass
+class ControlConfig:
+    """Timeouts and tolerances of the closed loop (seconds of wall time, metres)."""
+
+    heartbeat_wait: float = 15.0  # for the first heartbeat of every vehicle
+    arm_timeout: float = 90.0  # keep trying to arm while the vehicle is not ready
+    arm_retry: float = 1.0
+    takeoff_timeout: float = 120.0
+    goto_timeout: float = 120.0
+    step_timeout: float = 60.0  # longest wait for one step's scans before giving up on a vehicle
+    arrive_radius: float = 0.0  # 0: a quarter of the cell size
+    alt_tolerance: float = 1.5
+    strict: bool = True  # lockstep: decide with exact knowledge of deaths
+
+
+@dataclass
+class StepReport:
+    t: int
+    alive: int
+    late: int
+    lost: list[int] = field(default_factory=list)
+
+
+class ArmTx(CommandTx):
+    """Arm, retrying while the vehicle says it is not ready (estimator settling etc.)."""
+
+    def __init__(self, sysid: int, timeout: float, retry: float) -> None:
+        super().__init__(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0])
+        self.until, self.retry_period, self.wait_until = timeout, retry, None
+
+    def start(self, now: float) -> None:
+        self.until += now
+        super().start(now)
+
+    def fail(self, error: str) -> None:
+        if self.result in NOT_READY and self.link is not None and self.link.clock() < self.until:
+            self.result, self.wait_until = None, self.link.clock() + self.retry_period
+            return  # not ready yet: try again shortly
+        super().fail(error)
+
+    def tick(self, now: float) -> None:
+        if self.wait_until is not None:
+            if now >= self.wait_until:
+                self.wait_until, self.attempts = None, 0
+                self._send(now)
+            return
+        super().tick(now)
+
+
+def _flavour(link: GroundLink, sysid: int):
+    f = link.vehicles[sysid].flavour
+    if f is None:
+        raise LinkError(f"vehicle {sysid}: no heartbeat yet")
+    return f
+
+
+def _run_all(link: GroundLink, txs: Sequence[CommandTx], timeout: float, what: str) -> None:
+    link.run(txs, timeout)
+    bad = [f"vehicle {tx.sysid}: {tx.error}" for tx in txs if tx.error]
+    if bad:
+        raise LinkError(f"{what} failed: " + "; ".join(bad))
+
+
+def prepare_team(
+    link: GroundLink, sysids: Sequence[int], geo: GeoGrid, start_cells: Sequence[tuple[int, int]],
+    cfg: ControlConfig | None = None, log: Callable[[str], None] | None = None,
+) -> None:
+    """Heartbeats, streams, GUIDED, arm, take off, fly to the start cells."""
+    cfg = cfg or ControlConfig()
+    say = log or (lambda s: None)
+    link.wait_heartbeats(cfg.heartbeat_wait)
+    say(f"{len(sysids)} vehicles answering")
+    _run_all(link, [tx for s in sysids for tx in telemetry.request_streams(s)], 20.0,
+             "requesting telemetry")
+    link.wait_for(lambda: all(link.vehicles[s].lat is not None for s in sysids), 20.0,
+                  "positions from every vehicle")
+    _run_all(link, [action.set_mode(s, _flavour(link, s), "GUIDED") for s in sysids], 20.0,
+             "switching to GUIDED")
+    _run_all(link, [ArmTx(s, cfg.arm_timeout, cfg.arm_retry) for s in sysids],
+             cfg.arm_timeout + 10.0, "arming")
+    say("armed")
+    txs = []
+    for s in sysids:
+        v, f = link.vehicles[s], _flavour(link, s)
+        home_amsl = v.home[2] if v.home else 0.0
+        param7 = geo.altitude + (home_amsl if f.name == "PX4" else 0.0)
+        txs.append(CommandTx(s, mavlink.MAV_CMD_NAV_TAKEOFF, [0.0, math.nan, math.nan, math.nan,
+                                                           math.nan, math.nan, param7]))
+    _run_all(link, txs, 20.0, "takeoff")
+    link.wait_for(
+        lambda: all((link.vehicles[s].relative_alt or 0.0) >= geo.altitude - cfg.alt_tolerance
+                    or not link.vehicles[s].alive for s in sysids),
+        cfg.takeoff_timeout, "every vehicle at flight altitude")
+    say(f"at {geo.altitude:g} m")
+    goto_cells(link, sysids, geo, start_cells, cfg)
+    radius = cfg.arrive_radius or geo.cell_size / 4
+    link.wait_for(lambda: all(_near(link, s, geo, c, radius) for s, c in zip(sysids, start_cells)),
+                  cfg.goto_timeout, "every vehicle over its start cell")
+    say("over the start cells")
+
+
+def _near(link: GroundLink, sysid: int, geo: GeoGrid, cell: tuple[int, int], radius: float) -> bool:
+    v = link.vehicles[sysid]
+    if not v.alive or v.lat is None:
+        return not v.alive
+    gx, gy = geo.latlon_to_grid(v.lat, v.lon)
+    cx, cy = (cell[0] + 0.5) * geo.cell_size, (cell[1] + 0.5) * geo.cell_size
+    return math.hypot(float(gx) - cx, float(gy) - cy) <= radius
+
+
+def goto_cells(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
+               cells: Sequence[tuple[int, int]], cfg: ControlConfig | None = None,
+               wait: bool = True) -> list[CommandTx]:
+    """DO_REPOSITION every vehicle to the centre of its cell at flight altitude."""
+    txs = []
+    for s, (x, y) in zip(sysids, cells):
+        lat, lon = geo.cell_center(x, y)
+        txs.append(link.start(action.reposition(s, float(lat), float(lon), geo.altitude)))
+    if wait:
+        link.run(txs, 20.0)
+    return txs
+
+
+def return_team(link: GroundLink, sysids: Sequence[int], timeout: float = 20.0) -> list[str]:
+    """RTL every vehicle still alive; returns the errors (a failed RTL is not fatal)."""
+    txs = [action.return_to_launch(s) for s in sysids if link.vehicles[s].alive]
+    link.run(txs, timeout)
+    return [f"vehicle {tx.sysid}: {tx.error}" for tx in txs if tx.error]
+
+
+class SearchController:
+    """The search loop over MAVLink for a team flying one :class:`SearchSession` (R = 1).
+
+    Vehicle ``i`` of the session is system ``sysids[i]``; ``keys`` are the planner's
+    tie-break keys ``(T_f, N, 3)``.
+    """
+
+    def __init__(self, link: GroundLink, geo: GeoGrid, session: SearchSession,
+                 sysids: Sequence[int], keys: np.ndarray, T_f: int,
+                 cfg: ControlConfig | None = None) -> None:
+        assert session.R == 1 and len(sysids) == session.N
+        self.link, self.geo, self.session = link, geo, session
+        self.sysids, self.keys, self.T_f = list(sysids), keys, T_f
+        self.cfg = cfg or ControlConfig()
+        self.index = {s: i for i, s in enumerate(self.sysids)}
+        self.scans: dict[tuple[int, int], Scan] = {}  # (step, vehicle index) -> scan
+        self.late = 0
+        self.lost_reasons: dict[int, str] = {}
+        self.pending_goto: dict[int, int] = {}  # vehicle index -> state to send on arrival
+        self.ignored_scans = 0
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _collect(self) -> None:
+        for scan in self.link.take_scans():
+            i = self.index.get(scan.system)
+            if i is None:
+                self.ignored_scans += 1
+                continue
+            self.scans[(scan.step, i)] = scan
+            if not self.cfg.strict and i in self.pending_goto and scan.step == self.session.t + 1:
+                self._send_state(i, self.pending_goto.pop(i))
+
+    def _cell(self, state: int) -> tuple[int, int]:
+        x, y, _ = self.session.grid.decode(state)
+        return x, y
+
+    def _send_state(self, i: int, state: int) -> None:
+        x, y = self._cell(state)
+        lat, lon = self.geo.cell_center(x, y)
+        self.link.start(action.reposition(self.sysids[i], float(lat), float(lon), self.geo.altitude))
+
+    def _alive(self) -> np.ndarray:
+        return self.session.fleet.alive[0]
+
+    def _wait_step(self, step: int) -> list[int]:
+        """Pump until every live vehicle reported scan ``step`` or is lost; the lost."""
+        deadline = self.link.clock() + self.cfg.step_timeout
+        while True:
+            self._collect()
+            missing = [i for i in np.flatnonzero(self._alive()) if (step, i) not in self.scans]
+            lost = [i for i in missing if not self.link.vehicles[self.sysids[i]].alive]
+            if len(lost) == len(missing):
+                for i in lost:
+                    self.lost_reasons[i] = self.link.vehicles[self.sysids[i]].lost or "lost"
+                return lost
+            if self.link.clock() >= deadline:
+                for i in missing:
+                    if i not in lost:
+                        self.lost_reasons[i] = f"no scan of step {step} within {self.cfg.step_timeout:g} s"
+                return missing
+            self.link.pump(0.005)
+
+    def _apply_scans(self, step: int) -> None:
+        ses = self.session
+        for i in np.flatnonzero(self._alive()):
+            scan = self.scans.pop((step, i), None)
+            if scan is None:
+                continue
+            c = scan.cell_y * ses.grid.Lx + scan.cell_x
+            ses.scan(i, np.array([0]), np.array([c]), np.array([bool(scan.detection)]))
+
+    # -- the loop --------------------------------------------------------------------------
+    def begin(self) -> None:
+        """Send every vehicle its committed first move u(0)."""
+        for i in range(self.session.N):
+            self._send_state(i, int(self.session.fleet.committed[0, i]))
+
+    def run(self, on_step: Callable[[int, SearchSession, StepReport], None] | None = None) -> None:
+        """Fly T_f steps; ``on_step(t, session, report)`` after the deaths of step t are known."""
+        ses = self.session
+        if on_step:
+            on_step(0, ses, StepReport(0, int(self._alive().sum()), 0))
+        self.begin()
+        for t in range(self.T_f):
+            if self.cfg.strict:
+                self._strict_step(t, on_step)
+            else:
+                self._ahead_step(t, on_step)
+        # deaths of the last step: a survivor reports one more scan (the world stops
+        # shooting after T_f), a shot-down vehicle does not
+        lost = self._wait_step(self.T_f + 1)
+        killed = np.zeros_like(ses.fleet.alive)
+        killed[0, lost] = True
+        ses.fleet.alive &= ~killed
+        if on_step:
+            on_step(self.T_f, ses, StepReport(self.T_f, int(self._alive().sum()), self.late,
+                                              [self.sysids[i] for i in lost]))
+
+    def _kill(self, lost: list[int]) -> None:
+        killed = np.zeros_like(self.session.fleet.alive)
+        killed[0, lost] = True
+        self.session.fleet.alive &= ~killed
+
+    def _strict_step(self, t: int, on_step) -> None:
+        ses = self.session
+        lost = self._wait_step(t + 1)  # deaths of step t: no scan of step t + 1
+        self._kill(lost)
+        if on_step and t > 0:
+            on_step(t, ses, StepReport(t, int(self._alive().sum()), self.late,
+                                       [self.sysids[i] for i in lost]))
+        decided = ses.decide(self.keys[t])
+        for i in np.flatnonzero(self._alive()):
+            self._send_state(i, int(decided[0, i]))
+        ses.advance()
+        self._apply_scans(t + 1)
+        ses.t += 1
+
+    def _ahead_step(self, t: int, on_step) -> None:
+        ses = self.session
+        decided = ses.decide(self.keys[t])  # from the scans of step t and the deaths known
+        self._collect()
+        for i in np.flatnonzero(self._alive()):
+            if (t + 1, i) in self.scans:  # already at its next cell: this decision is late
+                self.late += 1
+                self._send_state(i, int(decided[0, i]))
+            else:
+                self.pending_goto[i] = int(decided[0, i])
+        ses.advance()
+        lost = self._wait_step(t + 1)
+        self.pending_goto = {i: s for i, s in self.pending_goto.items() if i not in lost}
+        for i in list(self.pending_goto):  # vehicles that arrived while we waited
+            if (t + 1, i) in self.scans:
+                self._send_state(i, self.pending_goto.pop(i))
+        self._apply_scans(t + 1)
+        self._kill(lost)
+        ses.t += 1
+        if on_step:
+            on_step(t + 1, ses, StepReport(t + 1, int(self._alive().sum()), self.late,
+                                           [self.sysids[i] for i in lost]))

@@ -1,0 +1,325 @@
+"""The closed loop over MAVLink: built-in fake autopilots, the world, and the ground.
+
+sim_bridge starts the vehicles (one process, loopback UDP, one port per vehicle), places
+their homes on the start cells, attaches the world, and drives the clock:
+
+- **lockstep**: the world advances only between step boundaries. At boundary k every live
+  vehicle is over its k-th cell: each reports its scan (reading drawn from the run's
+  sensor stream) and the world waits until the ground acknowledged it; then the threats
+  act (a shot-down vehicle sends its last heartbeat and falls silent); then the world waits
+  until every survivor holds its next waypoint, and flies them all there. Results are
+  deterministic and equal to the direct run of the same seed.
+- **free-running** at ``speedup``: vehicles fly continuously; each one scans when it
+  reaches a new waypoint, then the threats act on it.
+
+The ground side (:mod:`mission_ctrl.control`) sees nothing of this but MAVLink.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from fake_autopilot.link import FaultConfig
+from fake_autopilot.swarm import Swarm
+from fake_autopilot.vehicle import Vehicle, VehicleConfig
+from mission_ctrl.control import ControlConfig, SearchController, StepReport, prepare_team, return_team
+from mission_ctrl.geo import GeoGrid
+from mission_ctrl.link import GroundLink, LinkError
+from mission_ctrl.scenario import Scenario
+from mission_ctrl.search.fleet import start_states
+from mission_ctrl.search.grid import make_grid
+from mission_ctrl.search.seeding import stream, tie_keys
+from mission_ctrl.search.session import SearchSession
+
+from .output import RunWriter, plot_map
+from .world import SensorModel, World
+
+DT = 0.1  # s of simulated time per physics step of the lockstep world
+WAIT_POLL = 0.0005  # s between checks while the world waits for the ground
+
+
+class WorldError(RuntimeError):
+    """The world gave up waiting (the ground stopped answering)."""
+
+
+@dataclass
+class LoopOptions:
+    lockstep: bool = True
+    speedup: float = 10.0
+    loss: float = 0.0  # per datagram, each way
+    latency_ms: float = 0.0
+    autopilot: str = "ardupilot"
+    vehicle: str = "copter"
+    wait_timeout: float = 60.0  # s of wall time the world waits for the ground at a boundary
+    gcs_port: int | None = None  # also send every vehicle's stream to this UDP port (a GCS)
+
+
+def run_draws(s: Scenario, seed: int, run: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor and threat uniforms ``(T_f + 1, N)``: the direct run's rows, plus one.
+
+    Row T_f (step T_f + 1) is the survivors' extra scan that tells the ground who is
+    still alive after the last step; it is never applied to the maps.
+    """
+    shape = (s.T_f + 1, s.N)
+    return stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape)
+
+
+@dataclass
+class WorldState:
+    """What the world did, for the summary."""
+
+    step: int = 0
+    scans: int = 0
+    kills: list[tuple[int, int, str]] = field(default_factory=list)  # (step, index, reason)
+    done: threading.Event = field(default_factory=threading.Event)
+    error: str | None = None
+
+
+class LockstepWorld:
+    """Drives a lockstep swarm through the search's step boundaries (its own thread)."""
+
+    def __init__(self, swarm: Swarm, vehicles: list[Vehicle], s: Scenario, world: World,
+                 geo: GeoGrid, u_sensor: np.ndarray, u_threat: np.ndarray,
+                 wait_timeout: float = 60.0) -> None:
+        self.swarm, self.vehicles, self.s, self.world, self.geo = swarm, vehicles, s, world, geo
+        self.u_sensor, self.u_threat = u_sensor, u_threat
+        self.sensor = SensorModel(s.pc, s.pf)
+        self.is_target = world.target_mask
+        self.wait_timeout = wait_timeout
+        self.state = WorldState()
+        self.stop = threading.Event()
+        self.radius = geo.cell_size / 4
+        grid = make_grid(s.Lx, s.Ly)
+        s0 = start_states(grid, s.N)
+        first = [grid.succ[x, grid.first_move(int(x))] for x in s0]
+        self.first_cells = [grid.decode(int(x))[:2] for x in first]  # lambda(1)
+        self.thread = threading.Thread(target=self._main, name="world", daemon=True)
+
+    # -- vehicle views (lock held) ---------------------------------------------------------
+    def _live(self) -> list[int]:
+        return [i for i, v in enumerate(self.vehicles) if v.alive]
+
+    def _target(self, v: Vehicle):
+        return v.navigator.guided
+
+    def _arrived(self, v: Vehicle, target=None) -> bool:
+        tgt = target or self._target(v)
+        if tgt is None:
+            return False
+        st = v.state
+        return (math.hypot(tgt[0] - st.north, tgt[1] - st.east) <= self.radius
+                and abs(tgt[2] - st.up) <= 1.5)
+
+    def _over(self, v: Vehicle, cell: tuple[int, int]) -> bool:
+        lat, lon = v.latlon()
+        gx, gy = self.geo.latlon_to_grid(lat, lon)
+        cx, cy = (cell[0] + 0.5) * self.geo.cell_size, (cell[1] + 0.5) * self.geo.cell_size
+        return (math.hypot(float(gx) - cx, float(gy) - cy) <= self.radius
+                and abs(v.state.up - self.geo.altitude) <= 1.5)
+
+    def _cell(self, v: Vehicle) -> tuple[int, int]:
+        x, y = self.geo.cell_of(*v.latlon())
+        return int(x), int(y)
+
+    # -- waiting ---------------------------------------------------------------------------
+    def _wait(self, cond: Callable[[], bool], what: str) -> None:
+        deadline = time.monotonic() + self.wait_timeout
+        while True:
+            with self.swarm.lock:
+                if cond():
+                    return
+            if self.stop.is_set():
+                raise WorldError("stopped")
+            if time.monotonic() > deadline:
+                raise WorldError(f"world waited {self.wait_timeout:g} s for {what}")
+            time.sleep(WAIT_POLL)
+
+    def _fly_until(self, cond: Callable[[], bool], what: str, max_sim_s: float = 600.0) -> None:
+        """Advance the clock until ``cond()`` (checked under the lock after every step)."""
+        end = self.swarm.sim_time + max_sim_s
+        while True:
+            with self.swarm.lock:
+                if cond():
+                    return
+                if self.swarm.sim_time > end:
+                    raise WorldError(f"{what} not reached in {max_sim_s:g} s of flight")
+            if self.stop.is_set():
+                raise WorldError("stopped")
+            self.swarm.step(DT)
+
+    # -- the search ------------------------------------------------------------------------
+    def _main(self) -> None:
+        try:
+            self._run()
+        except WorldError as e:
+            self.state.error = str(e)
+        finally:
+            self.state.done.set()
+
+    def _run(self) -> None:
+        s = self.s
+        # setup: fly freely until every vehicle is over lambda(1), holding it
+        self._fly_until(
+            lambda: all(self._over(v, c) and self._arrived(v)
+                        for v, c in zip(self.vehicles, self.first_cells) if v.alive),
+            "every vehicle over its first cell", max_sim_s=3600.0)
+        for k in range(1, s.T_f + 2):
+            self.state.step = k
+            live = self._live()
+            with self.swarm.lock:
+                # the waypoints held now are this step's: the next ones cannot come before
+                # the ground has these scans
+                held = {i: self._target(self.vehicles[i]) for i in live}
+                cells = {i: self._cell(self.vehicles[i]) for i in live}
+                for i in live:  # scans in vehicle order
+                    x, y = cells[i]
+                    c = y * s.Lx + x
+                    b = bool(self.sensor.read(self.is_target[c], self.u_sensor[k - 1, i]))
+                    self.vehicles[i].sensor.report(x, y, int(b), step=k)
+                    self.state.scans += 1
+            self._wait(lambda: all(self.vehicles[i].sensor.unacked == 0 for i in live if self.vehicles[i].alive),
+                       f"the ground to acknowledge the scans of step {k}")
+            if k == s.T_f + 1:
+                break  # the survivors' last word: the search is over
+            with self.swarm.lock:
+                for i in live:
+                    x, y = cells[i]
+                    kk = self.world.threat[y * s.Lx + x]
+                    if self.u_threat[k - 1, i] < kk:
+                        self.vehicles[i].kill(f"shot down over cell ({x}, {y})")
+                        self.state.kills.append((k, i, f"cell ({x}, {y})"))
+            self._wait(lambda: all(self._target(self.vehicles[i]) != held[i]
+                                   for i in held if self.vehicles[i].alive),
+                       f"every survivor's waypoint after step {k}")
+            self._fly_until(lambda: all(self._arrived(self.vehicles[i]) for i in self._live()),
+                            f"the cells of step {k + 1}")
+        # the search is over: let the clock run for the flight home
+        while not self.stop.is_set():
+            self.swarm.step(DT)
+            time.sleep(0.001)
+
+
+def _free_ports(n: int) -> list[int]:
+    import socket
+
+    socks = []
+    try:
+        for _ in range(n):
+            sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sk.bind(("127.0.0.1", 0))
+            socks.append(sk)
+        return [sk.getsockname()[1] for sk in socks]
+    finally:
+        for sk in socks:
+            sk.close()
+
+
+def run_mavlink(
+    scenario: Scenario,
+    strategy: str,
+    seed: int,
+    out: Path,
+    opts: LoopOptions | None = None,
+    progress: Callable[[int, dict, str], None] | None = None,
+    log: Callable[[str], None] | None = None,
+) -> dict:
+    """Fly one mission over MAVLink with built-in fake autopilots; write ``out``."""
+    opts = opts or LoopOptions()
+    s = replace(scenario, strategies=(strategy,), runs=1, seed=seed)
+    grid = make_grid(s.Lx, s.Ly)
+    geo = s.geo()
+    world = World.draw(s, seed, 0)
+    u_sensor, u_threat = run_draws(s, seed)
+    N = s.N
+    sysids = list(range(1, N + 1))
+    writer = RunWriter(out, s)
+    t0 = time.perf_counter()
+    error = None
+
+    link = GroundLink([f"udpin:127.0.0.1:0" for _ in range(N)], team=sysids)
+    ports = [ep.local_port for ep in link.transport.endpoints]
+    swarm = Swarm(lockstep=opts.lockstep, speedup=opts.speedup)
+    faults = FaultConfig(loss_out=opts.loss, loss_in=opts.loss, latency_ms=opts.latency_ms)
+    starts = start_states(grid, N)
+    vehicles = []
+    for i, sysid in enumerate(sysids):
+        x, y, o = grid.decode(int(starts[i]))
+        lat, lon = geo.cell_center(x, y)
+        vehicles.append(swarm.add(VehicleConfig(
+            sysid=sysid, autopilot=opts.autopilot, vehicle=opts.vehicle,
+            endpoint=f"udpout:127.0.0.1:{ports[i]}", home=(float(lat), float(lon), geo.alt0),
+            heading_deg=float(geo.yaw(o)), faults=replace(faults, seed=seed * 1000 + i),
+        )))
+    lw = LockstepWorld(swarm, vehicles, s, world, geo, u_sensor, u_threat, opts.wait_timeout)
+    session = SearchSession(grid, s.strategy_params(strategy), world.threat, N, s.p0, s.confirm)
+    keys = tie_keys(seed, 0, s.T_f, N)
+    cfg = ControlConfig(strict=opts.lockstep)
+    ctl = SearchController(link, geo, session, sysids, keys, s.T_f, cfg)
+    cells_flown: list[list[int]] = [[int(grid.cell_of[starts[i]])] for i in range(N)]
+    is_target = world.target_mask
+
+    def on_step(t: int, ses: SearchSession, rep: StepReport) -> None:
+        m = ses.metrics(is_target[None])
+        writer.row(t, m)
+        if t > 0:
+            for i in range(N):
+                if ses.fleet.alive[0, i] or i in [sysids.index(x) for x in rep.lost]:
+                    cells_flown[i].append(int(grid.cell_of[ses.fleet.current[0, i]]))
+        if progress:
+            c = link.counters
+            progress(t, m, f"late {rep.late} rx {c.received} bad {c.bad_data}")
+
+    try:
+        swarm.start()
+        lw.thread.start()
+        prepare_team(link, sysids, geo, [grid.decode(int(x))[:2] for x in starts], cfg, log)
+        ctl.run(on_step)  # begin() sends lambda(1)
+        errs = return_team(link, [sysids[i] for i in np.flatnonzero(session.fleet.alive[0])])
+        if errs and log:
+            log("; ".join(errs))
+    except LinkError as e:
+        error = str(e)
+        raise
+    except KeyboardInterrupt:
+        error = "interrupted"
+        raise
+    finally:
+        lw.stop.set()
+        lw.thread.join(5.0)
+        swarm.stop()
+        link.close()
+        writer.close()
+        c = link.counters
+        summary = writer.summary({
+            "transport": "mavlink",
+            "clock": "lockstep" if opts.lockstep else f"free-running x{opts.speedup:g}",
+            "strategy": strategy,
+            "seed": seed,
+            "steps": s.T_f,
+            "elapsed_s": time.perf_counter() - t0,
+            "error": error or lw.state.error,
+            "late_decisions": ctl.late,
+            "link": {"received": c.received, "bad_data": c.bad_data,
+                     "unknown_system": c.unknown_system, "sent": c.sent},
+            "faults": {"loss": opts.loss, "latency_ms": opts.latency_ms},
+            "world": {"scans": lw.state.scans, "kills": lw.state.kills},
+            "targets": world.targets.tolist(),
+            "threats": world.threats.tolist(),
+            "vehicles": [
+                {"index": i, "sysid": sysids[i], "alive": bool(session.fleet.alive[0, i]),
+                 "lost": ctl.lost_reasons.get(i), "cells": cells_flown[i]}
+                for i in range(N)
+            ],
+        })
+        plot_map(writer.out / "map.png", grid, s, session.maps.target_probability[0],
+                 session.maps.confirmed[0], is_target, world.threats, cells_flown,
+                 [not session.fleet.alive[0, i] for i in range(N)],
+                 f"{s.name}, {strategy}, seed {seed}, MAVLink, t = {session.t}")
+    return summary
