@@ -54,6 +54,8 @@ class ControlConfig:
     arrive_radius: float = 0.0  # 0: a quarter of the cell size
     alt_tolerance: float = 1.5
     strict: bool = True  # lockstep: decide with exact knowledge of deaths
+    command_timeout: float = 0.3  # s before a command without ack is sent again
+    command_retries: int = 20
 
 
 @dataclass
@@ -113,11 +115,12 @@ def prepare_team(
     say = log or (lambda s: None)
     link.wait_heartbeats(cfg.heartbeat_wait)
     say(f"{len(sysids)} vehicles answering")
-    _run_all(link, [tx for s in sysids for tx in telemetry.request_streams(s)], 20.0,
+    kw = {"timeout": cfg.command_timeout, "retries": cfg.command_retries}
+    _run_all(link, [tx for s in sysids for tx in telemetry.request_streams(s, **kw)], 20.0,
              "requesting telemetry")
     link.wait_for(lambda: all(link.vehicles[s].lat is not None for s in sysids), 20.0,
                   "positions from every vehicle")
-    _run_all(link, [action.set_mode(s, _flavour(link, s), "GUIDED") for s in sysids], 20.0,
+    _run_all(link, [action.set_mode(s, _flavour(link, s), "GUIDED", **kw) for s in sysids], 20.0,
              "switching to GUIDED")
     _run_all(link, [ArmTx(s, cfg.arm_timeout, cfg.arm_retry) for s in sysids],
              cfg.arm_timeout + 10.0, "arming")
@@ -128,7 +131,7 @@ def prepare_team(
         home_amsl = v.home[2] if v.home else 0.0
         param7 = geo.altitude + (home_amsl if f.name == "PX4" else 0.0)
         txs.append(CommandTx(s, mavlink.MAV_CMD_NAV_TAKEOFF, [0.0, math.nan, math.nan, math.nan,
-                                                           math.nan, math.nan, param7]))
+                                                           math.nan, math.nan, param7], **kw))
     _run_all(link, txs, 20.0, "takeoff")
     link.wait_for(
         lambda: all((link.vehicles[s].relative_alt or 0.0) >= geo.altitude - cfg.alt_tolerance
@@ -155,10 +158,13 @@ def goto_cells(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
                cells: Sequence[tuple[int, int]], cfg: ControlConfig | None = None,
                wait: bool = True) -> list[CommandTx]:
     """DO_REPOSITION every vehicle to the centre of its cell at flight altitude."""
+    cfg = cfg or ControlConfig()
     txs = []
     for s, (x, y) in zip(sysids, cells):
         lat, lon = geo.cell_center(x, y)
-        txs.append(link.start(action.reposition(s, float(lat), float(lon), geo.altitude)))
+        txs.append(link.start(action.reposition(s, float(lat), float(lon), geo.altitude,
+                                                timeout=cfg.command_timeout,
+                                                retries=cfg.command_retries)))
     if wait:
         link.run(txs, 20.0)
     return txs
@@ -166,7 +172,8 @@ def goto_cells(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
 
 def return_team(link: GroundLink, sysids: Sequence[int], timeout: float = 20.0) -> list[str]:
     """RTL every vehicle still alive; returns the errors (a failed RTL is not fatal)."""
-    txs = [action.return_to_launch(s) for s in sysids if link.vehicles[s].alive]
+    txs = [action.return_to_launch(s, timeout=0.3, retries=30) for s in sysids
+           if link.vehicles[s].alive]
     link.run(txs, timeout)
     return [f"vehicle {tx.sysid}: {tx.error}" for tx in txs if tx.error]
 
@@ -210,7 +217,9 @@ class SearchController:
     def _send_state(self, i: int, state: int) -> None:
         x, y = self._cell(state)
         lat, lon = self.geo.cell_center(x, y)
-        self.link.start(action.reposition(self.sysids[i], float(lat), float(lon), self.geo.altitude))
+        # a waypoint must get through: retry until acknowledged or the vehicle is lost
+        self.link.start(action.reposition(self.sysids[i], float(lat), float(lon), self.geo.altitude,
+                                          timeout=self.cfg.command_timeout, retries=10_000))
 
     def _alive(self) -> np.ndarray:
         return self.session.fleet.alive[0]

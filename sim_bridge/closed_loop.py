@@ -42,6 +42,8 @@ from .output import RunWriter, plot_map
 from .world import SensorModel, World
 
 DT = 0.1  # s of simulated time per physics step of the lockstep world
+SETUP_SPEEDUP = 5.0  # clock rate until every vehicle is airborne: arming and takeoff
+# exchanges happen in wall time, and ArduPilot disarms 10 s (simulated) after arming
 WAIT_POLL = 0.0005  # s between checks while the world waits for the ground
 
 
@@ -141,10 +143,17 @@ class LockstepWorld:
                 raise WorldError(f"world waited {self.wait_timeout:g} s for {what}")
             time.sleep(WAIT_POLL)
 
-    def _fly_until(self, cond: Callable[[], bool], what: str, max_sim_s: float = 600.0) -> None:
-        """Advance the clock until ``cond()`` (checked under the lock after every step)."""
+    def _fly_until(self, cond: Callable[[], bool], what: str, max_sim_s: float = 600.0,
+                   speedup: float | None = None) -> None:
+        """Advance the clock until ``cond()`` (checked under the lock after every step),
+        as fast as possible or at most ``speedup`` times wall time."""
         end = self.swarm.sim_time + max_sim_s
+        w0, s0 = time.monotonic(), self.swarm.sim_time
         while True:
+            if speedup is not None:
+                ahead = (self.swarm.sim_time - s0) / speedup - (time.monotonic() - w0)
+                if ahead > 0:
+                    time.sleep(ahead)
             with self.swarm.lock:
                 if cond():
                     return
@@ -165,7 +174,10 @@ class LockstepWorld:
 
     def _run(self) -> None:
         s = self.s
-        # setup: fly freely until every vehicle is over lambda(1), holding it
+        # setup: arming and takeoff at a pace the ground can follow, then fast until every
+        # vehicle is over lambda(1), holding it
+        self._fly_until(lambda: all(v.airborne or not v.alive for v in self.vehicles),
+                        "every vehicle airborne", max_sim_s=3600.0, speedup=SETUP_SPEEDUP)
         self._fly_until(
             lambda: all(self._over(v, c) and self._arrived(v)
                         for v, c in zip(self.vehicles, self.first_cells) if v.alive),

@@ -26,6 +26,15 @@ class Transaction:
         self.link: GroundLink | None = None
 
     @property
+    def key(self) -> tuple | None:
+        """Transactions with the same key run one after another (None: no conflict).
+
+        A COMMAND_ACK names only the command, and mission messages only the mission type,
+        so two such exchanges with one vehicle at once could not be told apart.
+        """
+        return None
+
+    @property
     def ok(self) -> bool:
         return self.done and self.error is None
 

@@ -55,6 +55,10 @@ class CommandTx(Transaction):
         self.attempts = 0
         self.deadline = 0.0
 
+    @property
+    def key(self) -> tuple:
+        return ("command", self.sysid, self.command)
+
     def _message(self) -> Any:
         p = self.params
         if self.frame is None:
@@ -92,6 +96,10 @@ class CommandTx(Transaction):
             self.fail(f"{command_name(self.command)} {result_name(msg.result)}")
 
     def tick(self, now: float) -> None:
+        v = self.link.vehicles.get(self.sysid) if self.link else None
+        if v is not None and v.lost is not None:
+            self.fail(f"{command_name(self.command)}: vehicle lost ({v.lost})")
+            return
         if now < self.deadline:
             return
         if self.attempts > self.retries:

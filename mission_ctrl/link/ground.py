@@ -48,6 +48,7 @@ class GroundLink:
         self.fixed_team = team is not None
         self.vehicles: dict[int, VehicleState] = {s: VehicleState(s) for s in (team or ())}
         self.transactions: list[Transaction] = []
+        self.queued: list[Transaction] = []  # waiting for a running one with the same key
         self.scans = ScanReceiver()
         self.on_scan = on_scan
         self.new_scans: list[Scan] = []
@@ -73,11 +74,29 @@ class GroundLink:
         return self.transport.send(msg, sysid)
 
     def start(self, tx: Transaction) -> Transaction:
-        """Begin a transaction; it advances with every :meth:`pump`."""
+        """Begin a transaction (or queue it behind one with the same key)."""
+        if tx.key is not None and any(t.key == tx.key for t in self.transactions + self.queued):
+            tx.link = self
+            self.queued.append(tx)
+            return tx
         tx.attach(self, self.clock())
         if not tx.done:
             self.transactions.append(tx)
         return tx
+
+    def _start_queued(self) -> None:
+        busy = {t.key for t in self.transactions}
+        waiting, self.queued = self.queued, []
+        for tx in waiting:
+            if tx.done:
+                continue
+            if tx.key in busy:
+                self.queued.append(tx)
+            else:
+                busy.add(tx.key)
+                tx.attach(self, self.clock())
+                if not tx.done:
+                    self.transactions.append(tx)
 
     # the loop
     def pump(self, timeout: float = 0.02) -> list[Any]:
@@ -90,6 +109,8 @@ class GroundLink:
             if not tx.done:
                 tx.tick(now)
         self.transactions = [tx for tx in self.transactions if not tx.done]
+        if self.queued:
+            self._start_queued()
         if now >= self._next_heartbeat:
             self._next_heartbeat = now + GCS_HEARTBEAT_PERIOD
             self.send(gcs_heartbeat())
@@ -139,6 +160,8 @@ class GroundLink:
                 tx.fail("timed out")
                 if tx in self.transactions:
                     self.transactions.remove(tx)
+                if tx in self.queued:
+                    self.queued.remove(tx)
         return list(txs)
 
     def run_one(self, tx: Transaction, timeout: float = 30.0) -> Any:

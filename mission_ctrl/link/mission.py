@@ -49,6 +49,10 @@ class _MissionTx(Transaction):
         self.tries = 0
         self.last: Any = None
 
+    @property
+    def key(self) -> tuple:
+        return ("mission", self.sysid, self.mission_type)
+
     def _send(self, msg: Any, now: float, timeout: float = TIMEOUT, retry: bool = False) -> None:
         self.tries = self.tries + 1 if retry else 0
         self.last, self.deadline = msg, now + timeout

@@ -10,7 +10,9 @@ files written here.
 from __future__ import annotations
 
 import json
+import os
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 from .builders import grid_search_plan, plan_features, search_features
@@ -24,6 +26,23 @@ from .model import (GLOBAL_FRAMES, FenceCircle, FencePolygon, GeoPoint, MissionI
 from .qgc_plan import dumps_plan, loads_plan, plan_from_json, plan_to_json, read_plan, write_plan
 from .wpl import dumps_waypoints, loads_waypoints, read_waypoints, write_waypoints
 
+WAYPOINTS_SUFFIXES = (".waypoints", ".txt", ".mission")
+
+
+def read_mission_file(path: str | os.PathLike, **plan_kwargs) -> Plan:
+    """Read a ``.plan`` or a ``QGC WPL 110`` file, told apart by the suffix.
+
+    ``.plan`` is QGroundControl JSON; ``.waypoints``, ``.txt`` and ``.mission`` are
+    ``QGC WPL 110`` text, for which ``plan_kwargs`` give what the format does not carry.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix == ".plan":
+        return read_plan(path)
+    if suffix in WAYPOINTS_SUFFIXES:
+        return read_waypoints(path, **plan_kwargs)
+    raise PlanFormatError(str(path), "",
+                          f"unknown suffix {suffix!r}: expected .plan or {', '.join(WAYPOINTS_SUFFIXES)}")
+
 
 def plan_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of the ``.plan`` files this package writes."""
@@ -36,7 +55,8 @@ __all__ = [
     "dumps_geojson", "dumps_plan", "dumps_waypoints", "feature_collection", "features_from_json",
     "fence_from_items", "from_int_frame", "grid_search_plan", "loads_geojson", "loads_plan",
     "loads_waypoints", "plan_features", "plan_from_json", "plan_schema", "plan_to_json",
-    "read_geojson", "read_plan", "read_waypoints", "region_cells", "region_outline", "rtl_item",
+    "read_geojson", "read_mission_file", "read_plan", "read_waypoints", "region_cells",
+    "region_outline", "rtl_item",
     "same_features", "search_area_fence", "search_features", "search_mission", "takeoff_item",
     "threat_fences", "to_int_frame", "waypoint_item", "write_geojson", "write_plan",
     "write_waypoints",

@@ -235,6 +235,10 @@ class Plan:
         p = position_problem(self.home.latitude, self.home.longitude, self.home.altitude)
         if p:
             return "home", p
+        if mavutil.mavlink.enums["MAV_TYPE"].get(self.vehicle_type) is None:
+            return "vehicle_type", f"unknown MAV_TYPE {self.vehicle_type}"
+        if mavutil.mavlink.enums["MAV_AUTOPILOT"].get(self.firmware_type) is None:
+            return "firmware_type", f"unknown MAV_AUTOPILOT {self.firmware_type}"
         for i, it in enumerate(self.items):
             if it.seq != i + 1:
                 return f"item {i}", f"seq {it.seq}, expected {i + 1} (home is 0)"

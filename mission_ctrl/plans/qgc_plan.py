@@ -23,7 +23,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Any
 
@@ -132,18 +132,15 @@ def dumps_plan(plan: Plan) -> str:
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write a file whole or not at all (a temporary file renamed into place)."""
+    """Write a file whole or not at all: a temporary file beside it, renamed into place."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
+        with open(tmp, "x", encoding="utf-8", newline="") as f:  # "x": mode from the umask, never clobbers
             f.write(text)
         os.replace(tmp, path)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
@@ -208,12 +205,13 @@ def plan_from_json(obj: Any, source: str = "<plan>") -> Plan:
     r = _Reader(source)
     if not isinstance(obj, dict):
         raise r.fail("", "the file is not a JSON object")
-    file_type = r.get(obj, "fileType", "file", str)
+    top = "top level"
+    file_type = r.get(obj, "fileType", top, str)
     if file_type != "Plan":
-        raise r.fail("file", f"fileType {file_type!r} is not 'Plan'")
-    r.get(obj, "groundStation", "file", str)
-    r.version(obj, "file", PLAN_FILE_VERSION)
-    mission = r.get(obj, "mission", "file", dict)
+        raise r.fail(top, f"fileType {file_type!r} is not 'Plan'")
+    r.get(obj, "groundStation", top, str)
+    r.version(obj, top, PLAN_FILE_VERSION)
+    mission = r.get(obj, "mission", top, dict)
     r.version(mission, "mission", MISSION_VERSION)
     firmware = r.get(mission, "firmwareType", "mission", int)
     if mavutil.mavlink.enums["MAV_AUTOPILOT"].get(firmware) is None:
@@ -231,7 +229,7 @@ def plan_from_json(obj: Any, source: str = "<plan>") -> Plan:
     polygons: list[FencePolygon] = []
     circles: list[FenceCircle] = []
     breach = None
-    fence = r.get(obj, "geoFence", "file", dict, required=False)
+    fence = r.get(obj, "geoFence", top, dict, required=False)
     if fence is not None:
         r.version(fence, "geoFence", GEOFENCE_VERSION)
         for i, p in enumerate(r.get(fence, "polygons", "geoFence", list)):
@@ -261,7 +259,7 @@ def plan_from_json(obj: Any, source: str = "<plan>") -> Plan:
             breach = GeoPoint(*r.point(fence["breachReturn"], "geoFence.breachReturn", altitude=True))
 
     rally: list[GeoPoint] = []
-    rp = r.get(obj, "rallyPoints", "file", dict, required=False)
+    rp = r.get(obj, "rallyPoints", top, dict, required=False)
     if rp is not None:
         r.version(rp, "rallyPoints", RALLY_VERSION)
         rally = [GeoPoint(*r.point(v, f"rallyPoints.points[{i}]", altitude=True))
