@@ -3,6 +3,7 @@
 Subcommands:
   experiment  Monte Carlo of the paper's strategies (direct runner), with figures
   run         one mission, in memory or over MAVLink, with its folder of results
+  demo        the paper's search flown by 5 built-in fake autopilots over MAVLink
   scenario    print a resolved scenario as TOML (a starting point for --scenario FILE)
 
 Bad input (a scenario that breaks a rule, a misspelt key, an unreadable file) ends with
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Sequence
 
 from . import scenario as sc
+from .link.base import LinkError
 
 EXIT_USAGE = 2
 
@@ -106,6 +108,59 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def _probability(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1): {text}")
+    return v
+
+
+def _nonnegative(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not v >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be >= 0: {text}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _nonnegative(text)
+    if v == 0.0:
+        raise argparse.ArgumentTypeError("must be > 0")
+    return v
+
+
+def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("MAVLink transport")
+    clock = g.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", action="store_true",
+                       help="the world waits for the planner at every step (the default; "
+                       "deterministic, equal to --transport direct)")
+    clock.add_argument("--speedup", type=_positive, metavar="X",
+                       help="free-running clock at X times real time")
+    g.add_argument("--loss", type=_probability, default=0.0, metavar="P",
+                   help="packet loss each way injected in the built-in vehicles")
+    g.add_argument("--latency-ms", type=_nonnegative, default=0.0, metavar="MS",
+                   help="latency injected in the built-in vehicles")
+    g.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="flavour of the built-in vehicles")
+    g.add_argument("--vehicle", choices=("copter",), default="copter",
+                   help="kind of the built-in vehicles")
+    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="fly external autopilots at these endpoints instead (repeatable)")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    if args.out is None:
+        args.out = Path(f"coopsearch-demo-{time.strftime('%Y%m%d-%H%M%S')}")
+    return cmd_run(args)
+
+
 def _progress_bar(total: int, quiet: bool, desc: str):
     from tqdm import tqdm
 
@@ -124,6 +179,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         bar.n = t
         post = f"found {int(m['found'][0])} alive {int(m['alive'][0])} U {float(m['uncertainty'][0]):.3f}"
         bar.set_postfix_str(f"{post} {extra}".strip(), refresh=True)
+        if bar.disable and not args.quiet and (t % 25 == 0 or t == s.T_f):
+            print(f"step {t}/{s.T_f}  {post}  {extra}".rstrip(), flush=True)
 
     try:
         if args.transport == "direct":
@@ -131,7 +188,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
             summary = run_direct(s, args.strategy, s.seed, out, progress)
         else:
-            raise CliError("--transport mavlink is not available yet")
+            from sim_bridge.closed_loop import LoopOptions, run_mavlink
+
+            if args.connect:
+                raise CliError("--connect (external autopilots) is not supported yet; "
+                               "omit it to fly the built-in fake autopilots")
+            opts = LoopOptions(
+                lockstep=args.speedup is None, speedup=args.speedup or 10.0, loss=args.loss,
+                latency_ms=args.latency_ms, autopilot=args.autopilot, vehicle=args.vehicle,
+            )
+            summary = run_mavlink(s, args.strategy, s.seed, out, opts, progress,
+                                  log=None if args.quiet else (lambda m: bar.write(f"  {m}")))
     finally:
         bar.close()
     f = summary["final"]
@@ -141,6 +208,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{f['uncertainty']:.4f}  alive {f['alive']}/{s.N}"
     )
     print(f"wrote {out}/: run.csv summary.json config.toml map.png")
+    if summary.get("error"):
+        print(f"coopsearch: error: {summary['error']}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -183,9 +253,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed; the same as run 0 of an experiment with this seed")
     p.add_argument("--steps", type=int, help="mission length T_f in steps")
     p.add_argument("--transport", choices=("direct", "mavlink"), default="direct")
+    _add_mavlink_args(p)
     p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "demo", help="the paper's search flown by 5 built-in fake autopilots over MAVLink",
+        description="The paper scenario, cooperative strategy, 5 fake autopilots over "
+        "MAVLink/UDP on loopback, in lockstep (results equal to the direct run). Writes a "
+        "new folder under the current directory (or --out) and says where.",
+    )
+    _add_scenario_args(p)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, help="mission length T_f in steps")
+    _add_mavlink_args(p)
+    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=cmd_demo, strategy="cooperative", transport="mavlink")
 
     p = sub.add_parser(
         "scenario", help="print the resolved scenario as TOML",
@@ -207,6 +292,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("coopsearch: interrupted; files written so far are kept", file=sys.stderr)
         return 130
+    except LinkError as e:
+        print(f"coopsearch: error: {e}; what was flown is on disk", file=sys.stderr)
+        return 1
     except OSError as e:
         print(f"coopsearch: error: {e}", file=sys.stderr)
         return 1

@@ -59,8 +59,9 @@ class LoopOptions:
     latency_ms: float = 0.0
     autopilot: str = "ardupilot"
     vehicle: str = "copter"
-    wait_timeout: float = 60.0  # s of wall time the world waits for the ground at a boundary
-    gcs_port: int | None = None  # also send every vehicle's stream to this UDP port (a GCS)
+    wait_timeout: float = 10.0  # s of wall time the world waits for one vehicle at a boundary
+    silence: dict[int, float] = field(default_factory=dict)  # vehicle index -> sim time its link dies
+    on_ports: Callable[[list[int]], None] | None = None  # told the ground's UDP ports (tests)
 
 
 def run_draws(s: Scenario, seed: int, run: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -80,6 +81,7 @@ class WorldState:
     step: int = 0
     scans: int = 0
     kills: list[tuple[int, int, str]] = field(default_factory=list)  # (step, index, reason)
+    abandoned: list[tuple[int, int, str]] = field(default_factory=list)  # (step, index, why)
     done: threading.Event = field(default_factory=threading.Event)
     error: str | None = None
 
@@ -98,15 +100,20 @@ class LockstepWorld:
         self.state = WorldState()
         self.stop = threading.Event()
         self.radius = geo.cell_size / 4
-        grid = make_grid(s.Lx, s.Ly)
-        s0 = start_states(grid, s.N)
-        first = [grid.succ[x, grid.first_move(int(x))] for x in s0]
-        self.first_cells = [grid.decode(int(x))[:2] for x in first]  # lambda(1)
+        self.gone: set[int] = set()  # vehicles the world stopped waiting for
+        self.first_cells = self.first_cells_of(s)
         self.thread = threading.Thread(target=self._main, name="world", daemon=True)
+
+    @staticmethod
+    def first_cells_of(s: Scenario) -> list[tuple[int, int]]:
+        """lambda(1) of every vehicle: the cell its first move u(0) enters."""
+        grid = make_grid(s.Lx, s.Ly)
+        first = [grid.succ[x, grid.first_move(int(x))] for x in start_states(grid, s.N)]
+        return [grid.decode(int(x))[:2] for x in first]
 
     # -- vehicle views (lock held) ---------------------------------------------------------
     def _live(self) -> list[int]:
-        return [i for i, v in enumerate(self.vehicles) if v.alive]
+        return [i for i, v in enumerate(self.vehicles) if v.alive and i not in self.gone]
 
     def _target(self, v: Vehicle):
         return v.navigator.guided
@@ -131,16 +138,22 @@ class LockstepWorld:
         return int(x), int(y)
 
     # -- waiting ---------------------------------------------------------------------------
-    def _wait(self, cond: Callable[[], bool], what: str) -> None:
+    def _wait(self, ok: Callable[[int], bool], what: str) -> None:
+        """Until ``ok(i)`` for every live vehicle; one that keeps the world waiting longer
+        than the timeout (its link is dead, its ground is gone) is left behind."""
         deadline = time.monotonic() + self.wait_timeout
         while True:
             with self.swarm.lock:
-                if cond():
-                    return
+                waiting = [i for i in self._live() if not ok(i)]
+            if not waiting:
+                return
             if self.stop.is_set():
                 raise WorldError("stopped")
             if time.monotonic() > deadline:
-                raise WorldError(f"world waited {self.wait_timeout:g} s for {what}")
+                for i in waiting:
+                    self.gone.add(i)
+                    self.state.abandoned.append((self.state.step, i, f"no answer: {what}"))
+                return
             time.sleep(WAIT_POLL)
 
     def _fly_until(self, cond: Callable[[], bool], what: str, max_sim_s: float = 600.0,
@@ -196,8 +209,8 @@ class LockstepWorld:
                     b = bool(self.sensor.read(self.is_target[c], self.u_sensor[k - 1, i]))
                     self.vehicles[i].sensor.report(x, y, int(b), step=k)
                     self.state.scans += 1
-            self._wait(lambda: all(self.vehicles[i].sensor.unacked == 0 for i in live if self.vehicles[i].alive),
-                       f"the ground to acknowledge the scans of step {k}")
+            self._wait(lambda i: self.vehicles[i].sensor.unacked == 0,
+                       f"the ground to acknowledge the scan of step {k}")
             if k == s.T_f + 1:
                 break  # the survivors' last word: the search is over
             with self.swarm.lock:
@@ -207,15 +220,72 @@ class LockstepWorld:
                     if self.u_threat[k - 1, i] < kk:
                         self.vehicles[i].kill(f"shot down over cell ({x}, {y})")
                         self.state.kills.append((k, i, f"cell ({x}, {y})"))
-            self._wait(lambda: all(self._target(self.vehicles[i]) != held[i]
-                                   for i in held if self.vehicles[i].alive),
-                       f"every survivor's waypoint after step {k}")
+            self._wait(lambda i: i not in held or self._target(self.vehicles[i]) != held[i],
+                       f"the waypoint after step {k}")
             self._fly_until(lambda: all(self._arrived(self.vehicles[i]) for i in self._live()),
                             f"the cells of step {k + 1}")
         # the search is over: let the clock run for the flight home
         while not self.stop.is_set():
             self.swarm.step(DT)
             time.sleep(0.001)
+
+
+class FreeWorld:
+    """The world of a free-running swarm: a tick callback, one vehicle at a time.
+
+    A vehicle scans each time it reaches a new waypoint (its k-th scan is step k); the
+    threat's draw is made then and carried out as soon as the ground has acknowledged
+    that scan, so no scan is lost with the vehicle.
+    """
+
+    def __init__(self, vehicles: list[Vehicle], s: Scenario, world: World, geo: GeoGrid,
+                 u_sensor: np.ndarray, u_threat: np.ndarray, first_cells) -> None:
+        self.vehicles, self.s, self.world, self.geo = vehicles, s, world, geo
+        self.u_sensor, self.u_threat = u_sensor, u_threat
+        self.sensor = SensorModel(s.pc, s.pf)
+        self.is_target = world.target_mask
+        self.first_cells = first_cells
+        self.radius = geo.cell_size / 4
+        self.state = WorldState()
+        self.stop = threading.Event()
+        N = len(vehicles)
+        self.step = [0] * N  # scans made by each vehicle
+        self.last_target: list = [None] * N
+        self.doom: dict[int, str] = {}  # vehicle -> reason, once its last scan is acked
+
+    def _arrived(self, v: Vehicle) -> bool:
+        tgt = v.navigator.guided
+        return tgt is not None and (
+            math.hypot(tgt[0] - v.state.north, tgt[1] - v.state.east) <= self.radius
+            and abs(tgt[2] - v.state.up) <= 1.5)
+
+    def __call__(self, swarm: Swarm, dt: float) -> None:
+        s = self.s
+        for i, v in enumerate(self.vehicles):
+            if not v.alive:
+                continue
+            if i in self.doom:
+                if v.sensor.unacked == 0:
+                    v.kill(self.doom.pop(i))
+                continue
+            if self.step[i] > s.T_f or not self._arrived(v):
+                continue
+            tgt = v.navigator.guided
+            if tgt == self.last_target[i]:
+                continue
+            x, y = (int(a) for a in self.geo.cell_of(*v.latlon()))
+            if self.step[i] == 0 and (x, y) != tuple(self.first_cells[i]):
+                continue  # not yet in the search: flying to the start
+            self.last_target[i] = tgt
+            k = self.step[i] = self.step[i] + 1
+            c = y * s.Lx + x
+            b = bool(self.sensor.read(self.is_target[c], self.u_sensor[k - 1, i]))
+            v.sensor.report(x, y, int(b), step=k)
+            self.state.scans += 1
+            self.state.step = max(self.state.step, k)
+            if k <= s.T_f and self.u_threat[k - 1, i] < self.world.threat[c]:
+                self.doom[i] = f"shot down over cell ({x}, {y})"
+                self.state.kills.append((k, i, f"cell ({x}, {y})"))
 
 
 def _free_ports(n: int) -> list[int]:
@@ -259,6 +329,8 @@ def run_mavlink(
     ports = [ep.local_port for ep in link.transport.endpoints]
     swarm = Swarm(lockstep=opts.lockstep, speedup=opts.speedup)
     faults = FaultConfig(loss_out=opts.loss, loss_in=opts.loss, latency_ms=opts.latency_ms)
+    if opts.on_ports:
+        opts.on_ports(ports)
     starts = start_states(grid, N)
     vehicles = []
     for i, sysid in enumerate(sysids):
@@ -267,9 +339,16 @@ def run_mavlink(
         vehicles.append(swarm.add(VehicleConfig(
             sysid=sysid, autopilot=opts.autopilot, vehicle=opts.vehicle,
             endpoint=f"udpout:127.0.0.1:{ports[i]}", home=(float(lat), float(lon), geo.alt0),
-            heading_deg=float(geo.yaw(o)), faults=replace(faults, seed=seed * 1000 + i),
+            heading_deg=float(geo.yaw(o)),
+            faults=replace(faults, seed=seed * 1000 + i, outages=(
+                ((opts.silence[i], 1e12),) if i in opts.silence else ())),
         )))
-    lw = LockstepWorld(swarm, vehicles, s, world, geo, u_sensor, u_threat, opts.wait_timeout)
+    first_cells = LockstepWorld.first_cells_of(s)
+    if opts.lockstep:
+        lw = LockstepWorld(swarm, vehicles, s, world, geo, u_sensor, u_threat, opts.wait_timeout)
+    else:
+        lw = FreeWorld(vehicles, s, world, geo, u_sensor, u_threat, first_cells)
+        swarm.on_tick(lw)
     session = SearchSession(grid, s.strategy_params(strategy), world.threat, N, s.p0, s.confirm)
     keys = tie_keys(seed, 0, s.T_f, N)
     cfg = ControlConfig(strict=opts.lockstep)
@@ -290,7 +369,8 @@ def run_mavlink(
 
     try:
         swarm.start()
-        lw.thread.start()
+        if opts.lockstep:
+            lw.thread.start()
         prepare_team(link, sysids, geo, [grid.decode(int(x))[:2] for x in starts], cfg, log)
         ctl.run(on_step)  # begin() sends lambda(1)
         errs = return_team(link, [sysids[i] for i in np.flatnonzero(session.fleet.alive[0])])
@@ -304,7 +384,8 @@ def run_mavlink(
         raise
     finally:
         lw.stop.set()
-        lw.thread.join(5.0)
+        if opts.lockstep:
+            lw.thread.join(5.0)
         swarm.stop()
         link.close()
         writer.close()
@@ -321,7 +402,8 @@ def run_mavlink(
             "link": {"received": c.received, "bad_data": c.bad_data,
                      "unknown_system": c.unknown_system, "sent": c.sent},
             "faults": {"loss": opts.loss, "latency_ms": opts.latency_ms},
-            "world": {"scans": lw.state.scans, "kills": lw.state.kills},
+            "world": {"scans": lw.state.scans, "kills": lw.state.kills,
+                      "left_behind": lw.state.abandoned},
             "targets": world.targets.tolist(),
             "threats": world.threats.tolist(),
             "vehicles": [

@@ -90,6 +90,14 @@ class Endpoint:
         self.sock.close()
 
 
+def _reset(parser: Any) -> None:
+    """Forget a partial frame (pymavlink parser state as set in its constructor)."""
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+    parser.have_prefix_error = False
+
+
 class Transport:
     """All ground endpoints; receives from any, sends to the address a system uses."""
 
@@ -132,6 +140,11 @@ class Transport:
                     self.counters.bad_data += 1
                     ep.parsers.pop(addr, None)
                     continue
+                p = ep.parsers.get(addr)
+                if p is not None and p.buf_index < len(p.buf):
+                    # a frame never spans datagrams: what is left is a truncated frame
+                    self.counters.bad_data += 1
+                    _reset(p)
                 for m in msgs:
                     if m.get_type() == "BAD_DATA":
                         self.counters.bad_data += 1

@@ -1,0 +1,136 @@
+"""The project's MAVLink dialect: common.xml plus the search-sensor messages.
+
+Both sides import this package (the simulated vehicle in ``fake_autopilot`` and the
+ground side); it holds no state of either. It provides
+
+* ``mavlink``: the pymavlink-generated module (``coopsearch.py``, MAVLink 2, parses
+  MAVLink 1 too); regenerate it with ``python -m coopsearch_dialect.regenerate``.
+* :func:`connect`: a pymavlink connection (``udpin:``/``udpout:``/``tcp:`` strings)
+  that speaks this dialect.
+* :class:`ScanReceiver`: the ground-side half of reliable scan delivery: it
+  acknowledges every COOPSEARCH_SCAN copy and reports each scan exactly once.
+
+Message ids: COOPSEARCH_SCAN = 59100, COOPSEARCH_SCAN_ACK = 59101. The block
+59100-59109 is allocated by no dialect in the mavlink/mavlink repository (its
+``all.xml`` gives public dialects 52100 upwards and storm32 60000 upwards), so generic
+tools built on common.xml see unknown-but-valid frames and carry on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from . import coopsearch as mavlink
+
+MSG_ID_SCAN = mavlink.MAVLINK_MSG_ID_COOPSEARCH_SCAN
+MSG_ID_SCAN_ACK = mavlink.MAVLINK_MSG_ID_COOPSEARCH_SCAN_ACK
+
+__all__ = ["mavlink", "connect", "ScanReceiver", "Scan", "MSG_ID_SCAN", "MSG_ID_SCAN_ACK"]
+
+
+def connect(device: str, source_system: int = 255, source_component: int = 190, **kwargs: Any):
+    """Open a pymavlink connection (``mavutil.mavfile``) that speaks this dialect in MAVLink 2.
+
+    ``device`` is a pymavlink connection string such as ``udpin:127.0.0.1:14550``.
+    Extra keyword arguments go to ``mavutil.mavlink_connection``.
+    """
+    from pymavlink import mavutil
+
+    conn = mavutil.mavlink_connection(
+        device, source_system=source_system, source_component=source_component, **kwargs
+    )
+    old = conn.mav
+    mav = mavlink.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
+    mav.robust_parsing = True
+    mav.callback, mav.callback_args, mav.callback_kwargs = old.callback, old.callback_args, old.callback_kwargs
+    mav.send_callback = old.send_callback
+    mav.send_callback_args, mav.send_callback_kwargs = old.send_callback_args, old.send_callback_kwargs
+    conn.mav = mav
+    conn.WIRE_PROTOCOL_VERSION = "2.0"
+    conn.first_byte = False
+    return conn
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One scan as the ground sees it (decoded COOPSEARCH_SCAN)."""
+
+    system: int
+    component: int
+    session: int
+    seq: int
+    time_usec: int
+    step: int
+    cell_x: int
+    cell_y: int
+    lat: int
+    lon: int
+    alt: float
+    value: float
+    detection: int
+
+
+@dataclass
+class _Stream:
+    session: int
+    below: int = 0  # every seq < below has been delivered
+    above: set[int] = field(default_factory=set)  # delivered seqs >= below
+
+    def seen(self, seq: int) -> bool:
+        return seq < self.below or seq in self.above
+
+    def add(self, seq: int) -> None:
+        self.above.add(seq)
+        while self.below in self.above:
+            self.above.discard(self.below)
+            self.below += 1
+
+
+class ScanReceiver:
+    """Ground side of reliable scan delivery: ack every copy, deliver each scan once.
+
+    Feed it every received message with :meth:`handle`; it returns a :class:`Scan` the
+    first time a (system, component, session, seq) arrives and ``None`` for repeats and
+    for other messages. Each COOPSEARCH_SCAN copy is acknowledged through ``mav`` (a
+    pymavlink ``MAVLink`` object or connection whose ``mav`` attribute is one), because
+    a lost ack makes the sensor send the scan again.
+    """
+
+    def __init__(self, mav: Any = None) -> None:
+        self.mav = mav
+        self._streams: dict[tuple[int, int], _Stream] = {}
+        self.delivered = 0
+        self.duplicates = 0
+
+    def ack_for(self, msg: Any) -> Any:
+        """The COOPSEARCH_SCAN_ACK message that answers ``msg``."""
+        return mavlink.MAVLink_coopsearch_scan_ack_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), msg.session, msg.seq
+        )
+
+    def handle(self, msg: Any) -> Scan | None:
+        """Process one message; acknowledge scans; return a new scan or ``None``."""
+        if msg is None or msg.get_msgId() != MSG_ID_SCAN:
+            return None
+        if self.mav is not None:
+            mav = getattr(self.mav, "mav", self.mav)
+            mav.send(self.ack_for(msg))
+        return self.accept(msg)
+
+    def accept(self, msg: Any) -> Scan | None:
+        """Deduplicate without acknowledging (for callers that send acks themselves)."""
+        key = (msg.get_srcSystem(), msg.get_srcComponent())
+        stream = self._streams.get(key)
+        if stream is None or stream.session != msg.session:
+            stream = self._streams[key] = _Stream(msg.session)
+        if stream.seen(msg.seq):
+            self.duplicates += 1
+            return None
+        stream.add(msg.seq)
+        self.delivered += 1
+        return Scan(
+            system=key[0], component=key[1], session=msg.session, seq=msg.seq,
+            time_usec=msg.time_usec, step=msg.step, cell_x=msg.cell_x, cell_y=msg.cell_y,
+            lat=msg.lat, lon=msg.lon, alt=msg.alt, value=msg.value, detection=msg.detection,
+        )

@@ -1,0 +1,339 @@
+"""One vehicle's MAVLink link: UDP endpoint, framing, signing, fault injection, counters.
+
+Every component of a vehicle (autopilot, payload) sends through the same :class:`Link`
+with its own encoder (own sequence numbers and signing stream). Inbound datagrams are
+parsed one by one with a fresh parser state per datagram, so a truncated frame costs
+that datagram only. Faults (loss, latency, duplication, reordering, outages) are applied
+per direction on whole datagrams, the way a radio or network loses them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import heapq
+import math
+import random
+import socket
+import time
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from coopsearch_dialect import mavlink as mav
+
+SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
+
+
+def signing_now() -> int:
+    """Current MAVLink 2 signing timestamp (units of 10 microseconds since 2015)."""
+    return int((time.time() - SIGNING_EPOCH) * 100_000)
+
+
+def load_signing_key(path: str) -> bytes:
+    """Read a signing key file: 64 hex digits are the raw 32-byte key; anything else is a
+    passphrase hashed with SHA-256 (what MAVProxy's ``signing setup PASSPHRASE`` does)."""
+    with open(path, "rb") as f:
+        data = f.read().strip()
+    if not data:
+        raise ValueError(f"signing key file {path} is empty")
+    try:
+        text = data.decode("ascii")
+        if len(text) == 64:
+            return bytes.fromhex(text)
+    except (UnicodeDecodeError, ValueError):
+        pass
+    return hashlib.sha256(data).digest()
+
+
+@dataclass
+class FaultConfig:
+    """Link faults of one vehicle. Probabilities are per datagram; latency in wall ms;
+    outages are ``(start_s, end_s)`` intervals of simulated time with the link dead."""
+
+    loss_out: float = 0.0
+    loss_in: float = 0.0
+    latency_ms: float = 0.0
+    jitter_ms: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    outages: tuple[tuple[float, float], ...] = ()
+    seed: int | None = None
+
+    def validate(self) -> None:
+        for name in ("loss_out", "loss_in", "duplicate", "reorder"):
+            p = getattr(self, name)
+            if not (0.0 <= p <= 1.0):
+                raise ValueError(f"{name} must be a probability in [0, 1], got {p}")
+        if self.latency_ms < 0 or self.jitter_ms < 0:
+            raise ValueError("latency and jitter must be >= 0")
+        for a, b in self.outages:
+            if not (0 <= a < b):
+                raise ValueError(f"bad outage interval {a}:{b}")
+
+
+class _Parser(mav.MAVLink):
+    """MAVLink parser whose signature check tells bad signatures from replays."""
+
+    def __init__(self, stats: Counter) -> None:
+        super().__init__(None, 0, 0)
+        self.robust_parsing = True
+        self.stats = stats
+        self.signed_failed = False
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
+        key = self.signing.secret_key
+        h = hashlib.sha256()
+        h.update(key)
+        h.update(msgbuf[:-6])
+        if h.digest()[:6] != bytes(msgbuf[-6:]):
+            self.stats["rx_rejected_bad_signature"] += 1
+            self.signed_failed = True
+            return False
+        tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+        ts = tlow + (thigh << 32)
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        last = self.signing.stream_timestamps.get(stream)
+        if (last is not None and ts <= last) or (last is None and ts + 6_000_000 < signing_now()):
+            self.stats["rx_rejected_replay"] += 1
+            self.signed_failed = True
+            return False
+        self.signing.stream_timestamps[stream] = ts
+        return True
+
+
+class _Writer:
+    """File-like sink that pymavlink encoders write finished frames into."""
+
+    def __init__(self, link: "Link") -> None:
+        self.link = link
+
+    def write(self, buf: bytes) -> None:
+        self.link._outbound(bytes(buf))
+
+
+def parse_endpoint(endpoint: str) -> tuple[str, str, int]:
+    """Split a pymavlink UDP connection string into (mode, host, port)."""
+    parts = endpoint.split(":")
+    if len(parts) != 3 or parts[0] not in ("udpin", "udpout", "udp"):
+        raise ValueError(f"endpoint must be udpin:HOST:PORT or udpout:HOST:PORT, got {endpoint!r}")
+    mode = "udpin" if parts[0] in ("udpin", "udp") else "udpout"
+    try:
+        port = int(parts[2])
+    except ValueError:
+        raise ValueError(f"bad port in endpoint {endpoint!r}") from None
+    if not (0 <= port <= 65535) or (mode == "udpout" and port == 0):
+        raise ValueError(f"bad port in endpoint {endpoint!r}")
+    return mode, parts[1] or "127.0.0.1", port
+
+
+class Link:
+    """UDP link of one vehicle. Not thread-safe: the swarm serialises access."""
+
+    MAX_PEERS = 8
+
+    def __init__(self, endpoint: str, faults: FaultConfig | None = None,
+                 signing_key: bytes | None = None, sim_time: Callable[[], float] = lambda: 0.0) -> None:
+        self.endpoint = endpoint
+        self.mode, host, port = parse_endpoint(endpoint)
+        self.faults = faults or FaultConfig()
+        self.faults.validate()
+        self.rng = random.Random(self.faults.seed)
+        self.sim_time = sim_time
+        self.stats: Counter = Counter()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        if self.mode == "udpin":
+            self.sock.bind((host, port))
+            self.peers: list[tuple[str, int]] = []
+        else:
+            self.sock.bind(("127.0.0.1" if host.startswith("127.") or host == "localhost" else "0.0.0.0", 0))
+            self.peers = [(socket.gethostbyname(host), port)]
+        self.sock.setblocking(False)
+        self.local_address = self.sock.getsockname()
+        self.signing_key = signing_key
+        self.parser = _Parser(self.stats)
+        if signing_key is not None:
+            self.parser.signing.secret_key = signing_key
+            self.parser.signing.allow_unsigned_callback = self._unsigned
+        self._encoders: dict[tuple[int, int], mav.MAVLink] = {}
+        self._writer = _Writer(self)
+        self._delayed: list[tuple[float, int, bytes, str]] = []  # (due wall, n, data, dir)
+        self._n = 0
+        self._held: bytes | None = None  # reordering: datagram waiting for the next one
+        self._inbox: list[Any] = []
+        self.silent = False
+        self.closed = False
+
+    # -- outbound -------------------------------------------------------------------------
+    def encoder(self, sysid: int, compid: int) -> mav.MAVLink:
+        """The MAVLink encoder of one component (own sequence and signing stream)."""
+        key = (sysid, compid)
+        enc = self._encoders.get(key)
+        if enc is None:
+            enc = mav.MAVLink(self._writer, srcSystem=sysid, srcComponent=compid)
+            if self.signing_key is not None:
+                enc.signing.secret_key = self.signing_key
+                enc.signing.sign_outgoing = True
+                enc.signing.link_id = 0
+                enc.signing.timestamp = signing_now()
+            self._encoders[key] = enc
+        return enc
+
+    def send(self, sysid: int, compid: int, msg: Any) -> None:
+        """Encode and send one message from component ``compid``."""
+        if self.silent or self.closed:
+            return
+        enc = self.encoder(sysid, compid)
+        if self.signing_key is not None:
+            enc.signing.timestamp = max(enc.signing.timestamp, signing_now())
+        enc.send(msg)
+        self.stats["tx_msgs"] += 1
+
+    def _in_outage(self) -> bool:
+        if not self.faults.outages:
+            return False
+        t = self.sim_time()
+        return any(a <= t < b for a, b in self.faults.outages)
+
+    def _delay(self) -> float:
+        f = self.faults
+        if f.latency_ms <= 0 and f.jitter_ms <= 0:
+            return 0.0
+        return max(0.0, f.latency_ms + (self.rng.uniform(-f.jitter_ms, f.jitter_ms) if f.jitter_ms else 0.0)) / 1000.0
+
+    def _outbound(self, data: bytes) -> None:
+        f = self.faults
+        if self._in_outage():
+            self.stats["tx_dropped_outage"] += 1
+            return
+        if f.loss_out and self.rng.random() < f.loss_out:
+            self.stats["tx_dropped_loss"] += 1
+            return
+        copies = 2 if (f.duplicate and self.rng.random() < f.duplicate) else 1
+        if copies == 2:
+            self.stats["tx_duplicated"] += 1
+        for _ in range(copies):
+            if f.reorder and self._held is None and self.rng.random() < f.reorder:
+                self._held = data
+                self.stats["tx_reordered"] += 1
+                continue
+            self._schedule(data, "out")
+            if self._held is not None:
+                held, self._held = self._held, None
+                self._schedule(held, "out")
+
+    def _schedule(self, data: bytes, direction: str) -> None:
+        d = self._delay()
+        if d <= 0.0:
+            if direction == "out":
+                self._sendto(data)
+            else:
+                self._inbound_parse(data)
+            return
+        self._n += 1
+        heapq.heappush(self._delayed, (time.monotonic() + d, self._n, data, direction))
+
+    def _sendto(self, data: bytes) -> None:
+        if self.closed:
+            return
+        if not self.peers:
+            self.stats["tx_no_peer"] += 1
+            return
+        for peer in self.peers:
+            try:
+                self.sock.sendto(data, peer)
+                self.stats["tx_datagrams"] += 1
+            except OSError:
+                self.stats["tx_errors"] += 1
+
+    # -- inbound --------------------------------------------------------------------------
+    def _unsigned(self, _mav: Any, _msgid: int) -> bool:
+        if self.parser.signed_failed:  # a signed frame that failed: counted already
+            self.parser.signed_failed = False
+            return False
+        self.stats["rx_rejected_unsigned"] += 1
+        return False
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def receive(self) -> list[Any]:
+        """Read every waiting datagram; return the messages that passed (in order)."""
+        self._inbox: list[Any] = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                self.stats["rx_errors"] += 1
+                break
+            if self.closed:
+                continue
+            if self.mode == "udpin" and addr not in self.peers:
+                self.peers.append(addr)
+                del self.peers[:-self.MAX_PEERS]
+            self.stats["rx_datagrams"] += 1
+            if self._in_outage():
+                self.stats["rx_dropped_outage"] += 1
+                continue
+            if self.faults.loss_in and self.rng.random() < self.faults.loss_in:
+                self.stats["rx_dropped_loss"] += 1
+                continue
+            self._schedule(data, "in")
+        out, self._inbox = self._inbox, []
+        return out
+
+    def flush_delayed(self) -> list[Any]:
+        """Release datagrams whose added latency has passed; return inbound messages."""
+        self._inbox = []
+        now = time.monotonic()
+        while self._delayed and self._delayed[0][0] <= now:
+            _, _, data, direction = heapq.heappop(self._delayed)
+            if direction == "out":
+                self._sendto(data)
+            else:
+                self._inbound_parse(data)
+        out, self._inbox = self._inbox, []
+        return out
+
+    def next_due(self) -> float:
+        """Wall-clock (monotonic) time of the next delayed datagram, or +inf."""
+        return self._delayed[0][0] if self._delayed else math.inf
+
+    def _inbound_parse(self, data: bytes) -> None:
+        p = self.parser
+        try:
+            msgs = p.parse_buffer(data) or []
+        except Exception:  # pymavlink raises on some malformed payloads even when robust
+            self.stats["rx_bad_other"] += 1
+            msgs = []
+        if p.buf_len() > 0:
+            self.stats["rx_truncated"] += 1
+        p.buf = bytearray()
+        p.buf_index = 0
+        p.expected_length = mav.HEADER_LEN_V1 + 2
+        for m in msgs:
+            if m.get_type() == "BAD_DATA":
+                reason = str(getattr(m, "reason", ""))
+                if "CRC" in reason:
+                    self.stats["rx_bad_crc"] += 1
+                elif "signature" in reason:
+                    pass  # counted by the signing check
+                elif "prefix" in reason:
+                    self.stats["rx_garbage"] += 1
+                elif "unknown MAVLink message ID" in reason:
+                    self.stats["rx_unknown_msgid"] += 1
+                else:
+                    self.stats["rx_bad_other"] += 1
+                continue
+            self.stats["rx_msgs"] += 1
+            self._inbox.append(m)
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            try:
+                self.sock.close()
+            except OSError:
+                pass

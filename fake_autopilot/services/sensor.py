@@ -1,0 +1,149 @@
+"""The search sensor: a payload component of the vehicle's system with its own heartbeat.
+
+The world (``sim_bridge``) decides when the vehicle is over a cell and what the sensor
+reads, and calls :meth:`SensorComponent.report`. Each scan goes out as COOPSEARCH_SCAN
+with a session number and a sequence number and is repeated (with back-off) until the
+ground answers COOPSEARCH_SCAN_ACK; the ground drops repeats by sequence number
+(``coopsearch_dialect.ScanReceiver``). So under packet loss no scan is lost while the
+vehicle lives, and none is counted twice.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable
+
+from coopsearch_dialect import mavlink as mav
+
+from . import Service
+
+
+@dataclass(frozen=True)
+class Reading:
+    """What a world hook returns for one scanned cell."""
+
+    cell_x: int
+    cell_y: int
+    detection: bool
+    value: float = math.nan
+    step: int = 0
+
+
+SensorHook = Callable[[Any, float], Iterable[Reading] | None]
+
+
+@dataclass
+class _Pending:
+    msg: Any
+    due: float
+    attempts: int
+
+
+class SensorComponent(Service):
+    """Payload component (default MAV_COMP_ID_ONBOARD_COMPUTER) that reports scans."""
+
+    MAX_PENDING = 100_000
+
+    def __init__(self, vehicle: Any, component: int, retry_s: float = 0.2, max_retry_s: float = 2.0) -> None:
+        super().__init__(vehicle)
+        self.component = component
+        self.retry_s = retry_s
+        self.max_retry_s = max_retry_s
+        self.session = random.SystemRandom().randrange(1, 2**32)
+        self.seq = 0
+        self.pending: dict[int, _Pending] = {}
+        self.next_hb_sim = 0.0
+        self.last_hb_wall = 0.0
+        self.hook: SensorHook | None = None
+
+    def attach(self, hook: SensorHook | None) -> None:
+        """Let the world answer for the sensor: ``hook(vehicle, dt)`` is called after every
+        physics sub-step and returns the readings to report (or None)."""
+        self.hook = hook
+
+    def handlers(self):
+        return {"COOPSEARCH_SCAN_ACK": self.on_ack, "COMMAND_LONG": self.on_command,
+                "COMMAND_INT": self.on_command}
+
+    # -- public API -----------------------------------------------------------------------
+    def report(self, cell_x: int, cell_y: int, detection: bool | int, value: float = math.nan,
+               step: int = 0) -> int:
+        """Report one scan of cell (``cell_x``, ``cell_y``); returns its sequence number.
+
+        Thread-safe (takes the vehicle's lock). Ignored (returns -1) once the vehicle
+        is dead.
+        """
+        with self.v.lock:
+            return self._report(cell_x, cell_y, detection, value, step)
+
+    def _report(self, cell_x: int, cell_y: int, detection: bool | int, value: float, step: int) -> int:
+        v = self.v
+        if not v.alive:
+            return -1
+        lat, lon = v.latlon()
+        seq = self.seq
+        self.seq += 1
+        msg = mav.MAVLink_coopsearch_scan_message(
+            self.session, seq, int(v.sim_time * 1e6), int(step), int(cell_x), int(cell_y),
+            int(lat * 1e7), int(lon * 1e7), float(v.state.up), float(value), 1 if detection else 0)
+        if len(self.pending) >= self.MAX_PENDING:
+            oldest = min(self.pending)
+            del self.pending[oldest]
+            v.stats["scans_abandoned"] += 1
+        self.pending[seq] = _Pending(msg, time.monotonic() + self.retry_s, 1)
+        self.send(msg)
+        v.stats["scans_reported"] += 1
+        return seq
+
+    @property
+    def unacked(self) -> int:
+        """Scans sent but not yet acknowledged."""
+        return len(self.pending)
+
+    # -- protocol -------------------------------------------------------------------------
+    def on_ack(self, m: Any) -> None:
+        if m.session != self.session:
+            self.v.stats["scan_ack_stale"] += 1
+            return
+        if self.pending.pop(m.seq, None) is not None:
+            self.v.stats["scans_acked"] += 1
+        else:
+            self.v.stats["scan_ack_duplicate"] += 1
+
+    def on_command(self, m: Any) -> None:
+        if m.target_component != self.component:
+            return  # broadcast commands are the autopilot's
+        self.send(mav.MAVLink_command_ack_message(m.command, mav.MAV_RESULT_UNSUPPORTED, 0, 0,
+                                                  m.get_srcSystem(), m.get_srcComponent()))
+
+    def heartbeat_message(self, status: int | None = None) -> Any:
+        return mav.MAVLink_heartbeat_message(
+            mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+            mav.MAV_STATE_ACTIVE if status is None else status, 3)
+
+    def tick(self) -> None:
+        if self.hook is not None and self.v.alive:
+            for r in self.hook(self.v, self.v.last_dt) or ():
+                self._report(r.cell_x, r.cell_y, r.detection, r.value, r.step)
+        if self.v.sim_time >= self.next_hb_sim:
+            self._beat()
+
+    def _beat(self) -> None:
+        self.send(self.heartbeat_message())
+        self.next_hb_sim = self.v.sim_time + 1.0
+        self.last_hb_wall = time.monotonic()
+
+    def wall_tick(self, now: float) -> None:
+        if now - self.last_hb_wall >= 1.0:
+            self._beat()
+        if not self.pending:
+            return
+        for p in self.pending.values():
+            if now >= p.due:
+                self.send(p.msg)
+                p.attempts += 1
+                p.due = now + min(self.max_retry_s, self.retry_s * (2 ** min(p.attempts - 1, 4)))
+                self.v.stats["scans_retransmitted"] += 1

@@ -1,0 +1,120 @@
+"""MAVProxy, headless with commands piped to its stdin, drives the ardupilot flavour.
+
+MAVProxy runs in its own session/process group and the whole group is ended at the
+end: some of its modules start child processes that outlive a plain SIGTERM.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+pytest.importorskip("MAVProxy")
+
+from fake_autopilot import Swarm, VehicleConfig  # noqa: E402
+from fake_autopilot.testing import free_udp_port  # noqa: E402
+
+MODULES = "link,signing,log,wp,rally,fence,param,arm,mode,cmdlong,misc,output"
+
+
+def _mavproxy_cmd() -> list[str]:
+    exe = shutil.which("mavproxy.py")
+    return [sys.executable, exe] if exe else [sys.executable, "-m", "MAVProxy.mavproxy"]
+
+
+class _Reader(threading.Thread):
+    def __init__(self, stream) -> None:
+        super().__init__(daemon=True)
+        self.stream, self.lines, self.all = stream, queue.Queue(), []
+
+    def run(self) -> None:
+        for line in iter(self.stream.readline, ""):
+            self.all.append(line)
+            self.lines.put(line)
+
+    def expect(self, text: str, timeout: float = 15.0) -> str:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            try:
+                line = self.lines.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if text in line:
+                return line
+        raise AssertionError(f"MAVProxy never printed {text!r}; output:\n{''.join(self.all[-60:])}")
+
+
+def _end_group(proc: subprocess.Popen) -> None:
+    if proc.poll() is not None:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # children may still be there
+        except ProcessLookupError:
+            pass
+        return
+    for sig, wait in ((signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(wait)
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+@pytest.mark.slow
+def test_mavproxy_loads_lists_waypoints_changes_mode_and_arms(tmp_path):
+    port = free_udp_port()
+    swarm = Swarm(lockstep=False, speedup=1.0)
+    v = swarm.add(VehicleConfig(sysid=1, autopilot="ardupilot", endpoint=f"udpout:127.0.0.1:{port}",
+                                arm_settle_s=1.0))
+    lat, lon = v.geo.lat0, v.geo.lon0
+    wp = tmp_path / "mission.waypoints"
+    wp.write_text("QGC WPL 110\n"
+                  f"0\t1\t0\t16\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t488.000000\t1\n"
+                  "1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t10.000000\t1\n"
+                  f"2\t0\t3\t16\t0\t0\t0\t0\t{lat + 0.0005:.7f}\t{lon:.7f}\t10.000000\t1\n"
+                  f"3\t0\t3\t16\t0\t0\t0\t0\t{lat + 0.0005:.7f}\t{lon + 0.0005:.7f}\t10.000000\t1\n")
+    swarm.start()
+    proc = subprocess.Popen(
+        _mavproxy_cmd() + [f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
+                           f"--default-modules={MODULES}"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True, cwd=tmp_path)
+    reader = _Reader(proc.stdout)
+    reader.start()
+
+    def say(cmd: str) -> None:
+        proc.stdin.write(cmd + "\n")
+        proc.stdin.flush()
+
+    try:
+        reader.expect("Detected vehicle 1:1", 30)
+        reader.expect("Received", 30)  # the parameter list
+        say(f"wp load {wp}")
+        reader.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+        assert len(v.mission.plan(0)) == 4
+        say("wp list")
+        reader.expect("Saved 4 waypoints")
+        say("mode GUIDED")
+        reader.expect("Mode GUIDED")
+        assert v.mode_name == "GUIDED"
+        say("arm throttle")
+        reader.expect("ARMED")
+        assert v.armed
+    finally:
+        _end_group(proc)
+        swarm.stop()

@@ -1,0 +1,103 @@
+"""The closed loop over MAVLink: equal to the direct run, robust to loss and silence."""
+
+import csv
+import socket
+import threading
+import time
+
+import pytest
+
+from mission_ctrl import scenario as sc
+from sim_bridge.closed_loop import LoopOptions, run_mavlink
+from sim_bridge.single_run import run_direct
+
+
+def rows(path):
+    with open(path) as f:
+        return list(csv.reader(f))
+
+
+def fly(tmp_path, name, s, strategy, seed, **opts):
+    out = tmp_path / name
+    summary = run_mavlink(s, strategy, seed, out, LoopOptions(**opts))
+    return summary, rows(out / "run.csv")
+
+
+def direct(tmp_path, s, strategy, seed):
+    out = tmp_path / f"direct-{strategy}-{seed}"
+    run_direct(s, strategy, seed, out)
+    return rows(out / "run.csv")
+
+
+@pytest.mark.parametrize("strategy", ["cooperative", "greedy", "random"])
+@pytest.mark.parametrize("seed", [1, 7])
+def test_lockstep_mavlink_run_equals_the_direct_run(tmp_path, strategy, seed):
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=15", "pkill=0.5"])  # deaths early
+    summary, got = fly(tmp_path, "ml", s, strategy, seed)
+    assert summary["error"] is None
+    assert got == direct(tmp_path, s, strategy, seed)
+
+
+def test_px4_flavour_gives_the_same_run(tmp_path):
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=12"])
+    summary, got = fly(tmp_path, "px4", s, "cooperative", 3, autopilot="px4")
+    assert summary["error"] is None
+    assert got == direct(tmp_path, s, "cooperative", 3)
+
+
+@pytest.mark.slow
+def test_full_250_step_lockstep_run_equals_the_direct_run(tmp_path):
+    s = sc.preset("paper")
+    summary, got = fly(tmp_path, "full", s, "cooperative", 0)
+    assert len(got) == 252
+    assert got == direct(tmp_path, s, "cooperative", 0)
+    assert summary["late_decisions"] == 0
+
+
+@pytest.mark.slow
+def test_twenty_percent_loss_and_latency_change_nothing(tmp_path):
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=25", "pkill=0.4"])
+    summary, got = fly(tmp_path, "lossy", s, "cooperative", 5, loss=0.2, latency_ms=15)
+    assert got == direct(tmp_path, s, "cooperative", 5)
+    assert summary["world"]["kills"], "the scenario should see deaths"
+    lost = [v for v in summary["vehicles"] if not v["alive"]]
+    assert len(lost) == 5 - int(got[-1][5])
+
+
+def test_a_vehicle_that_falls_silent_is_lost_and_the_others_carry_on(tmp_path):
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=20", "M=0"])  # no threats: only the silence
+    summary, got = fly(tmp_path, "silent", s, "cooperative", 2, silence={2: 45.0})
+    assert summary["error"] is None
+    assert int(got[-1][0]) == 20  # all steps flown
+    v = summary["vehicles"][2]
+    assert not v["alive"] and "silent" in (v["lost"] or "")
+    assert [x["alive"] for i, x in enumerate(summary["vehicles"]) if i != 2] == [True] * 4
+    assert int(got[-1][5]) == 4
+
+
+def test_garbage_and_strangers_on_the_ground_port_are_counted_not_fatal(tmp_path):
+    from coopsearch_dialect import mavlink
+
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=12"])
+    stop = threading.Event()
+
+    def pest(ports):
+        def run():
+            sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            enc = mavlink.MAVLink(None, srcSystem=200, srcComponent=1)
+            hb = mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(enc)
+            deadline = time.monotonic() + 60
+            while not stop.is_set() and time.monotonic() < deadline:
+                for p in ports:
+                    sk.sendto(b"\xfd\x09garbage\x00\xff" * 3, ("127.0.0.1", p))
+                    sk.sendto(hb, ("127.0.0.1", p))
+                time.sleep(0.02)
+            sk.close()
+        threading.Thread(target=run, daemon=True).start()
+
+    try:
+        summary, got = fly(tmp_path, "pest", s, "cooperative", 4, on_ports=pest)
+    finally:
+        stop.set()
+    assert got == direct(tmp_path, s, "cooperative", 4)
+    assert summary["link"]["bad_data"] > 0 and summary["link"]["unknown_system"] > 0
