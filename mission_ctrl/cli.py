@@ -207,7 +207,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"  found {f['found']} ({f['true']} true, {f['false']} false)  uncertainty "
         f"{f['uncertainty']:.4f}  alive {f['alive']}/{s.N}"
     )
-    print(f"wrote {out}/: run.csv summary.json config.toml map.png")
+    print(f"wrote {out}/: run.csv summary.json config.toml map.png, vehicle-N.plan / "
+          f".waypoints (flown paths) and search.geojson")
     if summary.get("error"):
         print(f"coopsearch: error: {summary['error']}", file=sys.stderr)
         return 1

@@ -38,7 +38,7 @@ from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.seeding import stream, tie_keys
 from mission_ctrl.search.session import SearchSession
 
-from .output import RunWriter, plot_map
+from .output import RunWriter, plot_map, write_flown_paths
 from .world import SensorModel, World
 
 DT = 0.1  # s of simulated time per physics step of the lockstep world
@@ -416,4 +416,6 @@ def run_mavlink(
                  session.maps.confirmed[0], is_target, world.threats, cells_flown,
                  [not session.fleet.alive[0, i] for i in range(N)],
                  f"{s.name}, {strategy}, seed {seed}, MAVLink, t = {session.t}")
+        write_flown_paths(writer.out, s, cells_flown, session.maps.confirmed[0], world.threats,
+                          opts.autopilot)
     return summary

@@ -170,3 +170,37 @@ def fmt_progress(t: int, T_f: int, m: dict[str, Any], extra: str = "") -> str:
     s = f"step {t}/{T_f}  found {f}  alive {a}  uncertainty {u:.3f}"
     return f"{s}  {extra}" if extra else s
 
+
+
+def write_flown_paths(
+    out: Path,
+    scenario: Scenario,
+    paths: Sequence[Sequence[int]],
+    confirmed: np.ndarray,
+    threats: Sequence[int],
+    autopilot: str = "ardupilot",
+) -> list[Path]:
+    """Each vehicle's flown path as a QGroundControl ``.plan`` and a ``QGC WPL 110``
+    ``.waypoints`` mission (takeoff, the cells flown, RTL; fence: search area and threat
+    regions), plus ``search.geojson`` with area, threat regions, confirmed cells and paths."""
+    from pymavlink import mavutil
+
+    from mission_ctrl.plans import grid_search_plan, search_features, write_geojson, write_plan, write_waypoints
+
+    mav = mavutil.mavlink
+    geo = scenario.geo()
+    firmware = mav.MAV_AUTOPILOT_PX4 if autopilot == "px4" else mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+    threats = [int(c) for c in threats]
+    written = []
+    for i, cells in enumerate(paths):
+        plan = grid_search_plan(geo, [int(c) for c in cells], threats=threats, phi=scenario.phi,
+                                metric=scenario.attack_metric, firmware_type=firmware)
+        written.append(write_plan(plan, Path(out) / f"vehicle-{i + 1}.plan"))
+        written.append(write_waypoints(plan, Path(out) / f"vehicle-{i + 1}.waypoints"))
+    features = search_features(
+        geo, [[int(c) for c in cells] for cells in paths],
+        confirmed=[int(c) for c in np.flatnonzero(confirmed)], threats=threats,
+        phi=scenario.phi, metric=scenario.attack_metric, pkill=scenario.pkill,
+    )
+    written.append(write_geojson(features, Path(out) / "search.geojson"))
+    return written

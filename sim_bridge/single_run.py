@@ -16,7 +16,7 @@ import numpy as np
 from mission_ctrl.scenario import Scenario
 
 from .direct import DirectRun
-from .output import RunWriter, plot_map
+from .output import RunWriter, plot_map, write_flown_paths
 
 
 def run_direct(
@@ -80,4 +80,5 @@ def run_direct(
             [d is not None for d in death],
             f"{s.name}, {strategy}, seed {seed}, t = {ses.t}",
         )
+        write_flown_paths(writer.out, s, cells, ses.maps.confirmed[0], world.threats)
     return summary

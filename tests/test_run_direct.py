@@ -35,6 +35,15 @@ def test_run_writes_its_folder_and_equals_run_0_of_the_experiment(tmp_path):
     assert len(summary["vehicles"]) == 5
     assert sc.load(out / "config.toml").T_f == 60
     assert (out / "map.png").read_bytes()[:4] == b"\x89PNG"
+    # the flown paths as missions: takeoff, one waypoint per cell flown, RTL
+    from mission_ctrl.plans import read_geojson, read_plan, read_waypoints
+
+    for i, v in enumerate(summary["vehicles"]):
+        plan = read_plan(out / f"vehicle-{i + 1}.plan")
+        assert len(plan.items) == len(v["cells"]) + 2
+        assert len(read_waypoints(out / f"vehicle-{i + 1}.waypoints").items) == len(plan.items)
+    kinds = [f.kind for f in read_geojson(out / "search.geojson")]
+    assert kinds.count("vehicle_path") == 5 and kinds.count("threat_region") == 5
 
 
 def test_run_refuses_bad_input_before_writing(tmp_path):

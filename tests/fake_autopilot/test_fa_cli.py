@@ -74,3 +74,32 @@ def test_console_script_is_declared():
     from importlib.metadata import entry_points
     eps = {e.name: e.value for e in entry_points(group="console_scripts")}
     assert eps.get("fake-autopilot") == "fake_autopilot.cli:main"
+
+
+def test_signing_key_option_makes_the_vehicle_sign_and_reject_unsigned(tmp_path):
+    import hashlib
+
+    from coopsearch_dialect import mavlink as mav
+    from fake_autopilot.link import signing_now
+
+    keyfile = tmp_path / "key"
+    keyfile.write_text("field trial passphrase\n")
+    key = hashlib.sha256(b"field trial passphrase").digest()
+    port = free_udp_port()
+    g = cd.connect(f"udpin:127.0.0.1:{port}")
+    g.mav.signing.secret_key, g.mav.signing.timestamp = key, signing_now()
+    proc = subprocess.Popen(CMD + ["--connect", f"udpout:127.0.0.1:{port}", "--signing-key", str(keyfile),
+                                   "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        hb = g.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+        assert hb is not None and hb.get_signed()
+        g.mav.command_long_send(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)  # unsigned
+        assert g.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0) is None
+        g.mav.signing.sign_outgoing = True
+        g.mav.command_long_send(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+        assert g.recv_match(type="COMMAND_ACK", blocking=True, timeout=3.0) is not None
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=10)
+        g.close()
+    assert proc.returncode == 0

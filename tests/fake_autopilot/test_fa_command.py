@@ -189,3 +189,37 @@ def test_plane_cannot_stop_or_turn_on_the_spot(ground, make_vehicle, swarm):
     assert min(speeds) >= v.limits.min_speed - 1e-6
     max_turn = max(abs((b - a + 180) % 360 - 180) for a, b in zip(headings, headings[1:]))
     assert max_turn <= math.degrees(v.limits.turn_rate(v.limits.min_speed)) * 0.1 + 1e-6
+
+
+def test_set_position_target_global_int_moves_an_ardupilot_in_guided(ground, make_vehicle, swarm):
+    v = make_vehicle(autopilot="ardupilot", arm_settle_s=0)
+    fly_up(ground, v, 10)
+    lat, lon = v.geo.to_latlon(-40.0, 30.0)
+    ground.mav.set_position_target_global_int_send(0, v.sysid, 1, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                                   0b110111111000, int(lat * 1e7), int(lon * 1e7), 15,
+                                                   0, 0, 0, 0, 0, 0, 0, 0)
+    ground.wait_all(0.2)
+    swarm.run_for(20.0)
+    assert math.hypot(v.state.north + 40, v.state.east - 30) < 1.0 and abs(v.alt - 15) < 0.5
+    ground.mav.set_position_target_global_int_send(0, v.sysid, 1, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                                   0b110111111000, 950_000_000, 0, 15, 0, 0, 0, 0, 0, 0, 0, 0)
+    ground.wait_all(0.2)
+    assert v.stats["rx_invalid_field"] == 1
+
+
+def test_extended_sys_state_reports_landed_state_through_a_flight(ground, make_vehicle, swarm):
+    v = make_vehicle(autopilot="px4")
+    states = []
+    ground.command(v.sysid, C.MAV_CMD_SET_MESSAGE_INTERVAL, C.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 100_000)
+    ground.command(v.sysid, C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    ground.command(v.sysid, C.MAV_CMD_NAV_TAKEOFF, *[NAN] * 6, v.geo.alt0 + 5)
+    for _ in range(60):
+        swarm.step(0.2)
+        states += [m.landed_state for m in ground.drain() if m.get_type() == "EXTENDED_SYS_STATE"]
+    ground.command(v.sysid, C.MAV_CMD_NAV_LAND)
+    for _ in range(100):
+        swarm.step(0.2)
+        states += [m.landed_state for m in ground.drain() if m.get_type() == "EXTENDED_SYS_STATE"]
+    seq = [s for i, s in enumerate(states) if i == 0 or s != states[i - 1]]
+    assert seq[-4:] == [C.MAV_LANDED_STATE_TAKEOFF, C.MAV_LANDED_STATE_IN_AIR,
+                        C.MAV_LANDED_STATE_LANDING, C.MAV_LANDED_STATE_ON_GROUND]

@@ -252,3 +252,28 @@ def test_plane_mission_with_loiter_and_rtl(ground, make_vehicle, swarm):
             break
     assert _reached(ground) == list(range(len(items)))
     assert v.airborne and min_speed >= v.limits.min_speed - 1e-6  # loitering over home, never stopped
+
+
+def test_do_jump_repeats_and_loiter_time_waits(ground, make_vehicle, swarm):
+    v = make_vehicle(autopilot="px4")
+    a, b = v.geo.to_latlon(30, 0), v.geo.to_latlon(30, 30)
+    items = [item(0, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 10),
+             item(0, M.MAV_CMD_NAV_WAYPOINT, *a, 10),
+             item(0, M.MAV_CMD_NAV_WAYPOINT, *b, 10),
+             item(0, M.MAV_CMD_DO_JUMP, p1=1, p2=2),
+             item(0, M.MAV_CMD_NAV_LOITER_TIME, *a, 10, p1=15),
+             item(0, M.MAV_CMD_NAV_LAND)]
+    assert upload(ground, v.sysid, items).type == M.MAV_MISSION_ACCEPTED
+    ground.command(v.sysid, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    ground.command(v.sysid, M.MAV_CMD_MISSION_START, 0, 0)
+    loiter_start = None
+    for _ in range(800):
+        swarm.step(0.25)
+        ground.drain()
+        if v.navigator.current == 4 and loiter_start is None and v.navigator.arrived:
+            loiter_start = v.sim_time
+        if not v.armed:
+            break
+    reached = _reached(ground)
+    assert reached.count(1) == 3 and reached.count(2) == 3 and reached.count(3) == 3
+    assert reached[-2:] == [4, 5] and not v.armed

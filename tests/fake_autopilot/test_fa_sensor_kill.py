@@ -107,3 +107,19 @@ def test_attached_world_hook_is_asked_every_tick_and_its_readings_reported(groun
     scans = _collect(ground, rx, 2, timeout=3)
     assert len(calls) == 10
     assert sorted((s.cell_x, s.step) for s in scans) == [(5, 5), (10, 10)]
+
+
+def test_sensor_status_lets_the_ground_know_it_has_every_scan_of_a_step(ground, make_vehicle, swarm):
+    v = make_vehicle(faults=FaultConfig(loss_out=0.4, loss_in=0.4, seed=11), scan_retry_s=0.05)
+    rx = cd.ScanReceiver(ground.conn)
+    for i in range(30):
+        v.sensor.report(i, 0, False, step=1)
+    v.sensor.mark_step(1)
+    end = time.monotonic() + 20
+    while time.monotonic() < end:
+        for m in ground.drain():
+            rx.handle(m)
+        if rx.step_of(v.sysid) == 1 and rx.missing(v.sysid) == 0:
+            break
+        time.sleep(0.01)
+    assert rx.step_of(v.sysid) == 1 and rx.missing(v.sysid) == 0 and rx.delivered == 30
