@@ -11,10 +11,11 @@ step t. A death is known for sure only once the vehicle fails to report its scan
 t + 1 (a shot-down vehicle sends its last scan, then falls silent). So in ``strict`` mode
 (lockstep worlds: deterministic, equal to the direct run) the controller decides u(t+1)
 when every vehicle alive at t has either reported its scan of step t + 1 or been declared
-lost; the world holds its clock meanwhile. In free-running mode it decides as soon as
-the scans of step t are in, with the deaths known by then, and sends each vehicle its
-next waypoint the moment it reaches its current one, counting the decisions that were
-not ready in time (``late``).
+lost; the world holds its clock meanwhile. In free-running mode every vehicle goes at its
+own pace (a diagonal cell is longer than a straight one): each one is sent its next
+waypoint the moment it reports its current scan, and its following decision is made
+right away from the maps as they are, so nobody waits for the slowest; a decision not
+ready when its vehicle arrived is counted ``late``.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from .link import GroundLink, LinkError
 from .link import action, telemetry
 from .link.command import CommandTx
 from .search.grid import N_ORIENT
+from .search.planner import decide
 from .search.session import SearchSession
 
 NOT_READY = (
@@ -122,17 +124,25 @@ def prepare_team(
                   "positions from every vehicle")
     _run_all(link, [action.set_mode(s, _flavour(link, s), "GUIDED", **kw) for s in sysids], 20.0,
              "switching to GUIDED")
-    _run_all(link, [ArmTx(s, cfg.arm_timeout, cfg.arm_retry) for s in sysids],
-             cfg.arm_timeout + 10.0, "arming")
-    say("armed")
-    txs = []
-    for s in sysids:
-        v, f = link.vehicles[s], _flavour(link, s)
-        home_amsl = v.home[2] if v.home else 0.0
-        param7 = geo.altitude + (home_amsl if f.name == "PX4" else 0.0)
-        txs.append(CommandTx(s, mavlink.MAV_CMD_NAV_TAKEOFF, [0.0, math.nan, math.nan, math.nan,
-                                                           math.nan, math.nan, param7], **kw))
-    _run_all(link, txs, 20.0, "takeoff")
+    pending = list(sysids)
+    for attempt in range(3):  # a vehicle that disarmed itself before takeoff is armed again
+        _run_all(link, [ArmTx(s, cfg.arm_timeout, cfg.arm_retry) for s in pending],
+                 cfg.arm_timeout + 10.0, "arming")
+        say("armed")
+        txs = []
+        for s in pending:
+            v, f = link.vehicles[s], _flavour(link, s)
+            home_amsl = v.home[2] if v.home else 0.0
+            param7 = geo.altitude + (home_amsl if f.name == "PX4" else 0.0)
+            txs.append(CommandTx(s, mavlink.MAV_CMD_NAV_TAKEOFF, [0.0, math.nan, math.nan, math.nan,
+                                                               math.nan, math.nan, param7], **kw))
+        link.run(txs, 20.0)
+        pending = [tx.sysid for tx in txs if tx.error]
+        if not pending:
+            break
+        if attempt == 2 or any(tx.result != mavlink.MAV_RESULT_DENIED for tx in txs if tx.error):
+            raise LinkError("takeoff failed: " + "; ".join(
+                f"vehicle {tx.sysid}: {tx.error}" for tx in txs if tx.error))
     link.wait_for(
         lambda: all((link.vehicles[s].relative_alt or 0.0) >= geo.altitude - cfg.alt_tolerance
                     or not link.vehicles[s].alive for s in sysids),
@@ -196,7 +206,6 @@ class SearchController:
         self.scans: dict[tuple[int, int], Scan] = {}  # (step, vehicle index) -> scan
         self.late = 0
         self.lost_reasons: dict[int, str] = {}
-        self.pending_goto: dict[int, int] = {}  # vehicle index -> state to send on arrival
         self.ignored_scans = 0
 
     # -- helpers ---------------------------------------------------------------------------
@@ -207,8 +216,6 @@ class SearchController:
                 self.ignored_scans += 1
                 continue
             self.scans[(scan.step, i)] = scan
-            if not self.cfg.strict and i in self.pending_goto and scan.step == self.session.t + 1:
-                self._send_state(i, self.pending_goto.pop(i))
 
     def _cell(self, state: int) -> tuple[int, int]:
         x, y, _ = self.session.grid.decode(state)
@@ -262,12 +269,12 @@ class SearchController:
         ses = self.session
         if on_step:
             on_step(0, ses, StepReport(0, int(self._alive().sum()), 0))
+        if not self.cfg.strict:
+            self._run_async(on_step)
+            return
         self.begin()
         for t in range(self.T_f):
-            if self.cfg.strict:
-                self._strict_step(t, on_step)
-            else:
-                self._ahead_step(t, on_step)
+            self._strict_step(t, on_step)
         # deaths of the last step: a survivor reports one more scan (the world stops
         # shooting after T_f), a shot-down vehicle does not
         lost = self._wait_step(self.T_f + 1)
@@ -297,25 +304,60 @@ class SearchController:
         self._apply_scans(t + 1)
         ses.t += 1
 
-    def _ahead_step(self, t: int, on_step) -> None:
-        ses = self.session
-        decided = ses.decide(self.keys[t])  # from the scans of step t and the deaths known
-        self._collect()
-        for i in np.flatnonzero(self._alive()):
-            if (t + 1, i) in self.scans:  # already at its next cell: this decision is late
-                self.late += 1
-                self._send_state(i, int(decided[0, i]))
-            else:
-                self.pending_goto[i] = int(decided[0, i])
-        ses.advance()
-        lost = self._wait_step(t + 1)
-        self.pending_goto = {i: s for i, s in self.pending_goto.items() if i not in lost}
-        for i in list(self.pending_goto):  # vehicles that arrived while we waited
-            if (t + 1, i) in self.scans:
-                self._send_state(i, self.pending_goto.pop(i))
-        self._apply_scans(t + 1)
-        self._kill(lost)
-        ses.t += 1
-        if on_step:
-            on_step(t + 1, ses, StepReport(t + 1, int(self._alive().sum()), self.late,
-                                           [self.sysids[i] for i in lost]))
+    # -- free-running: every vehicle on its own clock ---------------------------------------
+    def _run_async(self, on_step) -> None:
+        """Each vehicle is sent its next waypoint the moment it reports the scan of its
+        current one, and its decision after that is made at once, from the maps as they
+        are then: the team never waits for its slowest member. A decision that was not
+        ready when its vehicle arrived is counted late."""
+        ses, N, T_f = self.session, self.session.N, self.T_f
+        grid = ses.grid
+        step = [0] * N  # last scan applied, per vehicle
+        ready: dict[int, tuple[int, float]] = {}  # vehicle -> (state after next, time decided)
+        clock = self.link.clock
+
+        def decide_for(i: int) -> None:
+            k = step[i]
+            keys = self.keys[min(k, T_f - 1)][None]
+            d = decide(grid, ses.params, ses.maps, ses.fleet.committed, ses.fleet.alive, k, keys)
+            ready[i] = (int(d[0, i]), clock())
+
+        for i in range(N):
+            decide_for(i)
+        self.begin()
+        rows_done = 0
+        while True:
+            arrived = clock()
+            self.link.pump(0.005)
+            for scan in self.link.take_scans():
+                i = self.index.get(scan.system)
+                if i is None or not ses.fleet.alive[0, i] or scan.step != step[i] + 1:
+                    self.ignored_scans += 1
+                    continue
+                step[i] = scan.step
+                # the vehicle is over its committed cell: it moves on at once
+                ses.fleet.current[0, i] = ses.fleet.committed[0, i]
+                c = scan.cell_y * grid.Lx + scan.cell_x
+                ses.scan(i, np.array([0]), np.array([c]), np.array([bool(scan.detection)]))
+                if step[i] >= T_f:
+                    continue
+                nxt, when = ready.pop(i)
+                if when > arrived:
+                    self.late += 1
+                ses.fleet.committed[0, i] = nxt
+                self._send_state(i, nxt)
+                decide_for(i)
+            for i in range(N):
+                v = self.link.vehicles[self.sysids[i]]
+                if ses.fleet.alive[0, i] and not v.alive:
+                    ses.fleet.alive[0, i] = False
+                    self.lost_reasons[i] = v.lost or "lost"
+            live = np.flatnonzero(ses.fleet.alive[0])
+            level = min((step[i] for i in live), default=T_f)
+            while rows_done < level:
+                rows_done += 1
+                ses.t = rows_done
+                if on_step:
+                    on_step(rows_done, ses, StepReport(rows_done, len(live), self.late))
+            if level >= T_f:
+                return
