@@ -11,8 +11,8 @@ receive cost is not counted), runs for a few wall seconds and reports
 * ``cpu/veh``: that divided by the vehicle count, in percent of a core,
 * ``msg/s``: MAVLink messages sent per wall second.
 
-A configuration counts as sustained when sim/wall is within 5 % of the speedup and the
-thread is busy less than 90 % of the time. Run::
+A configuration counts as sustained when sim/wall is within 5 % of the speedup while
+both the thread's busy fraction and the process CPU stay below 95 % of one core. Run::
 
     python benchmarks/bench_fake_autopilot.py [--speedups 10,100] [--counts 10,25,50,100] [--seconds 5]
 """
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -60,12 +59,13 @@ def _fly(v) -> None:
         v.navigator.guided = (5000 * math.cos(ang), 5000 * math.sin(ang), 40.0)
 
 
-def run(count: int, speedup: float, seconds: float, ports: list[int]) -> dict[str, float]:
+def run(count: int, speedup: float, seconds: float, ports: list[int], max_dt: float = 0.1) -> dict[str, float]:
     swarm = Swarm(lockstep=False, speedup=speedup)
     try:
         for i in range(count):
             v = swarm.add(VehicleConfig(sysid=i + 1, autopilot="px4", vehicle="copter",
-                                        endpoint=f"udpout:127.0.0.1:{ports[i % len(ports)]}"))
+                                        endpoint=f"udpout:127.0.0.1:{ports[i % len(ports)]}",
+                                        max_dt=max_dt))
             _fly(v)
         swarm.start()
         time.sleep(1.0)  # warm-up
@@ -83,14 +83,15 @@ def run(count: int, speedup: float, seconds: float, ports: list[int]) -> dict[st
     ratio = sim / wall
     return {"count": count, "speedup": speedup, "ratio": ratio, "busy": busy / wall, "cpu": cpu / wall,
             "cpu_per_vehicle": cpu / wall / count, "msgs": sent / wall, "flying": flying,
-            "sustained": ratio >= 0.95 * speedup and busy / wall < 0.9}
+            "sustained": ratio >= 0.95 * speedup and busy / wall < 0.95 and cpu / wall < 0.95}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--speedups", default="10,100")
-    ap.add_argument("--counts", default="10,25,50,75,100,150")
+    ap.add_argument("--counts", default="10,15,20,25,50,100,150,200,250")
     ap.add_argument("--seconds", type=float, default=4.0)
+    ap.add_argument("--max-dt", type=float, default=0.1, help="physics sub-step, simulated s (default 0.1)")
     args = ap.parse_args(argv)
     speedups = [float(x) for x in args.speedups.split(",")]
     counts = [int(x) for x in args.counts.split(",")]
@@ -98,13 +99,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         ports = [int(p) for p in sink.stdout.readline().strip().split(",")]
         print(f"fake_autopilot benchmark: PX4 copters, default streams, {os.cpu_count()} CPUs, "
-              f"{args.seconds:g} s per run")
+              f"{args.seconds:g} s per run, physics sub-step {args.max_dt:g} s")
         print(f"{'speedup':>7} {'vehicles':>8} {'sim/wall':>8} {'busy':>6} {'cpu':>6} {'cpu/veh':>8} "
               f"{'msg/s':>8}  sustained")
         best: dict[float, int] = {}
         for s in speedups:
             for n in counts:
-                r = run(n, s, args.seconds, ports)
+                r = run(n, s, args.seconds, ports, args.max_dt)
                 print(f"{s:>7g} {n:>8d} {r['ratio']:>8.1f} {r['busy']:>6.0%} {r['cpu']:>6.2f} "
                       f"{r['cpu_per_vehicle'] * 100:>7.2f}% {r['msgs']:>8.0f}  {'yes' if r['sustained'] else 'no'}",
                       flush=True)

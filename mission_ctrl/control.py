@@ -56,6 +56,7 @@ class ControlConfig:
     arrive_radius: float = 0.0  # 0: a quarter of the cell size
     alt_tolerance: float = 1.5
     strict: bool = True  # lockstep: decide with exact knowledge of deaths
+    stream_scale: float = 1.0  # telemetry rates times this (rates are in the vehicle's time)
     command_timeout: float = 0.3  # s before a command without ack is sent again
     command_retries: int = 20
 
@@ -118,7 +119,8 @@ def prepare_team(
     link.wait_heartbeats(cfg.heartbeat_wait)
     say(f"{len(sysids)} vehicles answering")
     kw = {"timeout": cfg.command_timeout, "retries": cfg.command_retries}
-    _run_all(link, [tx for s in sysids for tx in telemetry.request_streams(s, **kw)], 20.0,
+    rates = {m: hz * cfg.stream_scale for m, hz in telemetry.STREAMS.items()}
+    _run_all(link, [tx for s in sysids for tx in telemetry.request_streams(s, rates, **kw)], 20.0,
              "requesting telemetry")
     link.wait_for(lambda: all(link.vehicles[s].lat is not None for s in sysids), 20.0,
                   "positions from every vehicle")
@@ -326,6 +328,7 @@ class SearchController:
             decide_for(i)
         self.begin()
         rows_done = 0
+        progress_at = [clock()] * N  # when each vehicle last reported a scan
         while True:
             arrived = clock()
             self.link.pump(0.005)
@@ -335,6 +338,7 @@ class SearchController:
                     self.ignored_scans += 1
                     continue
                 step[i] = scan.step
+                progress_at[i] = arrived
                 # the vehicle is over its committed cell: it moves on at once
                 ses.fleet.current[0, i] = ses.fleet.committed[0, i]
                 c = scan.cell_y * grid.Lx + scan.cell_x
@@ -347,11 +351,17 @@ class SearchController:
                 ses.fleet.committed[0, i] = nxt
                 self._send_state(i, nxt)
                 decide_for(i)
+            now = clock()
             for i in range(N):
                 v = self.link.vehicles[self.sysids[i]]
                 if ses.fleet.alive[0, i] and not v.alive:
                     ses.fleet.alive[0, i] = False
                     self.lost_reasons[i] = v.lost or "lost"
+                elif (ses.fleet.alive[0, i] and step[i] < T_f
+                      and now - progress_at[i] > self.cfg.step_timeout):
+                    ses.fleet.alive[0, i] = False  # heard, but no longer searching
+                    self.lost_reasons[i] = (f"no scan after step {step[i]} within "
+                                            f"{self.cfg.step_timeout:g} s")
             live = np.flatnonzero(ses.fleet.alive[0])
             level = min((step[i] for i in live), default=T_f)
             while rows_done < level:

@@ -62,6 +62,7 @@ class LoopOptions:
     wait_timeout: float = 10.0  # s of wall time the world waits for one vehicle at a boundary
     silence: dict[int, float] = field(default_factory=dict)  # vehicle index -> sim time its link dies
     on_ports: Callable[[list[int]], None] | None = None  # told the ground's UDP ports (tests)
+    step_timeout: float = 60.0  # s the ground waits for a vehicle's next scan
 
 
 def run_draws(s: Scenario, seed: int, run: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -252,6 +253,7 @@ class FreeWorld:
         self.step = [0] * N  # scans made by each vehicle
         self.last_target: list = [None] * N
         self.doom: dict[int, str] = {}  # vehicle -> reason, once its last scan is acked
+        self.speedup: float | None = None  # the run's speedup, restored once all are airborne
 
     def _arrived(self, v: Vehicle) -> bool:
         tgt = v.navigator.guided
@@ -261,6 +263,8 @@ class FreeWorld:
 
     def __call__(self, swarm: Swarm, dt: float) -> None:
         s = self.s
+        if self.speedup is not None and all(v.airborne or not v.alive for v in self.vehicles):
+            swarm.speedup, self.speedup = self.speedup, None  # takeoff done: full speed
         for i, v in enumerate(self.vehicles):
             if not v.alive:
                 continue
@@ -348,10 +352,15 @@ def run_mavlink(
         lw = LockstepWorld(swarm, vehicles, s, world, geo, u_sensor, u_threat, opts.wait_timeout)
     else:
         lw = FreeWorld(vehicles, s, world, geo, u_sensor, u_threat, first_cells)
+        if opts.speedup > SETUP_SPEEDUP:  # arming and takeoff at a pace the ground can follow
+            lw.speedup, swarm.speedup = opts.speedup, SETUP_SPEEDUP
         swarm.on_tick(lw)
     session = SearchSession(grid, s.strategy_params(strategy), world.threat, N, s.p0, s.confirm)
     keys = tie_keys(seed, 0, s.T_f, N)
-    cfg = ControlConfig(strict=opts.lockstep)
+    # telemetry rates are in simulated time: scale them so that a fast clock does not
+    # flood the ground (it needs positions only to see the vehicles reach their start)
+    scale = 1.0 if opts.lockstep else min(1.0, 10.0 / opts.speedup)
+    cfg = ControlConfig(strict=opts.lockstep, step_timeout=opts.step_timeout, stream_scale=scale)
     ctl = SearchController(link, geo, session, sysids, keys, s.T_f, cfg)
     cells_flown: list[list[int]] = [[int(grid.cell_of[starts[i]])] for i in range(N)]
     is_target = world.target_mask

@@ -101,3 +101,34 @@ def test_garbage_and_strangers_on_the_ground_port_are_counted_not_fatal(tmp_path
         stop.set()
     assert got == direct(tmp_path, s, "cooperative", 4)
     assert summary["link"]["bad_data"] > 0 and summary["link"]["unknown_system"] > 0
+
+
+def test_free_running_flies_every_step_without_late_decisions(tmp_path):
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=15", "M=0"])
+    summary, got = fly(tmp_path, "free", s, "cooperative", 1, lockstep=False, speedup=40)
+    assert summary["error"] is None and summary["clock"] == "free-running x40"
+    assert [int(r[0]) for r in got[1:]] == list(range(16))
+    assert summary["world"]["scans"] >= 5 * 15
+    assert summary["late_decisions"] == 0
+    assert float(got[-1][4]) < 1.0
+
+
+def test_cli_run_over_mavlink_and_its_bad_input(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "cli"
+    r = subprocess.run(
+        [sys.executable, "-m", "mission_ctrl.cli", "run", "--transport", "mavlink", "--steps", "8",
+         "--seed", "2", "--out", str(out), "-q"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert (out / "vehicle-5.plan").exists() and (out / "summary.json").exists()
+    for bad in (["--loss", "1.5"], ["--speedup", "0"], ["--set", "cell_size=0"],
+                ["--set", "lat0=95"], ["--latency-ms", "-3"]):
+        r = subprocess.run(
+            [sys.executable, "-m", "mission_ctrl.cli", "run", "--transport", "mavlink", *bad,
+             "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=60,
+        )
+        assert r.returncode == 2 and "Traceback" not in r.stderr, (bad, r.stderr)

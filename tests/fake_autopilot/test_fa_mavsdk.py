@@ -90,6 +90,17 @@ def test_mavsdk_flies_three_vehicles(rig):
         if flavour == "ardupilot":
             tel.set_rate_position(5.0)  # ArduPilot streams nothing until asked
         _wait(lambda: abs(tel.position().longitude_deg - v.lon) < 1e-6, 10, "position telemetry")
+        if sysid == 1:  # a fence through mission_raw (before the mission: MAVSDK's
+            # progress total follows the last plan downloaded, of any type)
+            fence = [MissionItem(seq=i, frame=mav.MAV_FRAME_GLOBAL_INT,
+                                 command=mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, current=0,
+                                 autocontinue=0, param1=4, param2=NAN, param3=NAN, param4=NAN,
+                                 x=int(lat * 1e7), y=int(lon * 1e7), z=0.0, mission_type=mav.MAV_MISSION_TYPE_FENCE)
+                     for i, (lat, lon) in enumerate(v.geo.to_latlon(n, e) for n, e in
+                                                    ((-300, -300), (-300, 300), (300, 300), (300, -300)))]
+            raw.upload_geofence(fence)
+            assert len(v.mission.plan(mav.MAV_MISSION_TYPE_FENCE)) == 4
+            assert len(raw.download_geofence()) == 4
         # mission_raw round trip
         items = _raw_items(v, first_is_home=flavour == "ardupilot")
         raw.upload_mission(items)

@@ -8,7 +8,7 @@ import pytest
 
 from coopsearch_dialect import mavlink as mav
 from fake_autopilot import MissionFaults
-from fake_autopilot.testing import NAN, download, fly_up, item, upload
+from fake_autopilot.testing import NAN, download, item, upload
 
 M = mav
 
@@ -232,9 +232,11 @@ def test_ardupilot_auto_without_takeoff_item_stays_on_the_ground(ground, make_ve
     assert not v.armed  # auto-disarmed
 
 
-def test_plane_mission_with_loiter_and_rtl(ground, make_vehicle, swarm):
-    v = make_vehicle(autopilot="px4", vehicle="plane")
-    items = [item(0, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 40)]
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_plane_mission_with_loiter_and_rtl(ground, make_vehicle, swarm, flavour):
+    v = make_vehicle(autopilot=flavour, vehicle="plane", arm_settle_s=0)
+    home = [item(0, M.MAV_CMD_NAV_WAYPOINT)] if v.flavour.item0_is_home else []
+    items = home + [item(0, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 40)]
     for n, e in ((400, 0), (400, 400)):
         items.append(item(0, M.MAV_CMD_NAV_WAYPOINT, *v.geo.to_latlon(n, e), 50))
     items.append(item(0, M.MAV_CMD_NAV_LOITER_TIME, *v.geo.to_latlon(0, 400), 50, p1=20))
@@ -250,7 +252,7 @@ def test_plane_mission_with_loiter_and_rtl(ground, make_vehicle, swarm):
             min_speed = min(min_speed, v.state.speed)
         if v.navigator.complete:
             break
-    assert _reached(ground) == list(range(len(items)))
+    assert _reached(ground) == list(range(len(home), len(items)))
     assert v.airborne and min_speed >= v.limits.min_speed - 1e-6  # loitering over home, never stopped
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import random
 import socket
-import struct
 
 import pytest
 
@@ -53,7 +52,7 @@ def test_messages_for_other_systems_are_ignored(ground, make_vehicle):
 
 
 def test_broadcast_commands_are_answered_by_the_autopilot_only(ground, make_vehicle):
-    v = make_vehicle()
+    make_vehicle()
     ground.mav.command_long_send(0, 0, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
     ack = ground.wait("COMMAND_ACK", dt=0.0)
     assert ack.get_srcComponent() == 1
@@ -126,3 +125,16 @@ def test_fuzz_crc_valid_random_frames_of_every_common_message(ground, make_vehic
     assert v.alive and v.stats["rx_msgs"] >= sent * 0.9
     ground.drain()
     assert _still_answers(ground, v)
+
+
+def test_generic_common_dialect_parser_skips_scan_frames_and_keeps_going():
+    from pymavlink.dialects.v20 import common
+
+    enc = M.MAVLink(None, srcSystem=1, srcComponent=191)
+    scan = M.MAVLink_coopsearch_scan_message(5, 0, 0, 0, 1, 2, 0, 0, 0.0, 0.0, 1).pack(enc)
+    status = M.MAVLink_coopsearch_sensor_status_message(5, 1, 0, 0, 0).pack(enc)
+    hb = M.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3).pack(enc)
+    parser = common.MAVLink(None)
+    parser.robust_parsing = True
+    msgs = parser.parse_buffer(scan + status + hb)
+    assert [m.get_type() for m in msgs] == ["UNKNOWN_59100", "UNKNOWN_59102", "HEARTBEAT"]
