@@ -20,6 +20,7 @@ from typing import Sequence
 
 from . import scenario as sc
 from .link.base import LinkError
+from .link.transport import EndpointError
 
 EXIT_USAGE = 2
 
@@ -151,6 +152,9 @@ def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
                    help="flavour of the built-in vehicles")
     g.add_argument("--vehicle", choices=("copter",), default="copter",
                    help="kind of the built-in vehicles")
+    g.add_argument("--gcs", metavar="ENDPOINT",
+                   help="also show the team to a ground station, e.g. udpout:127.0.0.1:14550 "
+                   "(QGroundControl) or udpout:127.0.0.1:14551 (MAVProxy --master=udpin:...)")
     g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                    help="fly external autopilots at these endpoints instead (repeatable)")
 
@@ -196,6 +200,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             opts = LoopOptions(
                 lockstep=args.speedup is None, speedup=args.speedup or 10.0, loss=args.loss,
                 latency_ms=args.latency_ms, autopilot=args.autopilot, vehicle=args.vehicle,
+                gcs=args.gcs,
             )
             summary = run_mavlink(s, args.strategy, s.seed, out, opts, progress,
                                   log=None if args.quiet else (lambda m: bar.write(f"  {m}")))
@@ -287,7 +292,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (sc.ScenarioError, CliError) as e:
+    except (sc.ScenarioError, CliError, EndpointError) as e:
         print(f"coopsearch: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

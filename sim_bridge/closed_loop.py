@@ -63,6 +63,7 @@ class LoopOptions:
     silence: dict[int, float] = field(default_factory=dict)  # vehicle index -> sim time its link dies
     on_ports: Callable[[list[int]], None] | None = None  # told the ground's UDP ports (tests)
     step_timeout: float = 60.0  # s the ground waits for a vehicle's next scan
+    gcs: str | None = None  # a ground station endpoint that watches the team (udpout:HOST:PORT)
 
 
 def run_draws(s: Scenario, seed: int, run: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -329,7 +330,7 @@ def run_mavlink(
     t0 = time.perf_counter()
     error = None
 
-    link = GroundLink([f"udpin:127.0.0.1:0" for _ in range(N)], team=sysids)
+    link = GroundLink([f"udpin:127.0.0.1:0" for _ in range(N)], team=sysids, forward=opts.gcs)
     ports = [ep.local_port for ep in link.transport.endpoints]
     swarm = Swarm(lockstep=opts.lockstep, speedup=opts.speedup)
     faults = FaultConfig(loss_out=opts.loss, loss_in=opts.loss, latency_ms=opts.latency_ms)

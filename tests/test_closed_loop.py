@@ -132,3 +132,51 @@ def test_cli_run_over_mavlink_and_its_bad_input(tmp_path):
              "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=60,
         )
         assert r.returncode == 2 and "Traceback" not in r.stderr, (bad, r.stderr)
+
+
+def test_a_ground_station_on_the_gcs_port_sees_and_commands_every_vehicle(tmp_path):
+    from coopsearch_dialect import mavlink
+
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(0.1)
+    port = gcs.getsockname()[1]
+    seen: set[int] = set()
+    answered: set[int] = set()
+    stop = threading.Event()
+
+    def station():
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        enc = mavlink.MAVLink(None, srcSystem=250, srcComponent=190)
+        asked = False
+        deadline = time.monotonic() + 60
+        while not stop.is_set() and time.monotonic() < deadline:
+            try:
+                data, addr = gcs.recvfrom(65535)
+            except socket.timeout:
+                continue
+            for m in parser.parse_buffer(data) or []:
+                if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
+                    seen.add(m.get_srcSystem())
+                if m.get_type() == "AUTOPILOT_VERSION":
+                    answered.add(m.get_srcSystem())
+            if len(seen) == 5 and not asked:
+                req = mavlink.MAVLink_command_long_message(
+                    3, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                    mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+                gcs.sendto(req.pack(enc), addr)
+                asked = True
+
+    th = threading.Thread(target=station, daemon=True)
+    th.start()
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=10"])
+    try:
+        summary, got = fly(tmp_path, "gcs", s, "cooperative", 1, gcs=f"udpout:127.0.0.1:{port}")
+    finally:
+        stop.set()
+        th.join(5)
+        gcs.close()
+    assert seen == {1, 2, 3, 4, 5}
+    assert answered == {3}
+    assert got == direct(tmp_path, s, "cooperative", 1)  # watching changes nothing

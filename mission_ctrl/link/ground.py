@@ -41,8 +41,9 @@ class GroundLink:
         heartbeat_timeout: float = HEARTBEAT_TIMEOUT,
         clock: Callable[[], float] = time.monotonic,
         on_scan: Callable[[Scan], None] | None = None,
+        forward: str | None = None,
     ) -> None:
-        self.transport = Transport(endpoints)
+        self.transport = Transport(endpoints, forward)
         self.clock = clock
         self.heartbeat_timeout = heartbeat_timeout
         self.fixed_team = team is not None

@@ -47,6 +47,7 @@ class LinkCounters:
     unknown_system: int = 0  # parsed messages from systems not in the team
     sent: int = 0
     send_errors: int = 0
+    forwarded_down: int = 0  # frames from a watching ground station passed to vehicles
 
 
 @dataclass
@@ -101,11 +102,14 @@ def _reset(parser: Any) -> None:
 class Transport:
     """All ground endpoints; receives from any, sends to the address a system uses."""
 
-    def __init__(self, specs: Iterable[str]) -> None:
+    def __init__(self, specs: Iterable[str], forward: str | None = None) -> None:
         self.endpoints: list[Endpoint] = []
+        self.forward: Endpoint | None = None
         try:
             for spec in specs:
                 self.endpoints.append(Endpoint.open(spec))
+            if forward:
+                self.forward = Endpoint.open(forward)
         except EndpointError:
             self.close()
             raise
@@ -114,11 +118,35 @@ class Transport:
         self.counters = LinkCounters()
 
     def close(self) -> None:
-        for ep in self.endpoints:
+        for ep in self.endpoints + ([self.forward] if self.forward else []):
             ep.close()
 
     def fileno_map(self) -> dict[int, Endpoint]:
-        return {ep.sock.fileno(): ep for ep in self.endpoints}
+        eps = self.endpoints + ([self.forward] if self.forward else [])
+        return {ep.sock.fileno(): ep for ep in eps}
+
+    def _forward_up(self, m: Any) -> None:
+        """A vehicle's frame, unchanged, to the ground station watching (if any)."""
+        fw = self.forward
+        if fw is None or fw.peer is None and not fw.parsers:
+            return
+        addr = fw.peer or next(iter(fw.parsers))
+        try:
+            fw.sock.sendto(bytes(m.get_msgbuf()), addr)
+        except OSError:
+            self.counters.send_errors += 1
+
+    def _forward_down(self, m: Any) -> None:
+        """A ground station's frame to the vehicle it addresses (or to all)."""
+        buf = bytes(m.get_msgbuf())
+        target = getattr(m, "target_system", 0)
+        routes = [self.routes[target]] if target in self.routes else (
+            list(self.routes.values()) if target == 0 else [])
+        for ep, addr in routes:
+            try:
+                ep.sock.sendto(buf, addr)
+            except OSError:
+                self.counters.send_errors += 1
 
     def receive(self, timeout: float) -> list[Any]:
         """Messages that arrive within ``timeout`` s (at least one wait, then all ready)."""
@@ -149,8 +177,13 @@ class Transport:
                     if m.get_type() == "BAD_DATA":
                         self.counters.bad_data += 1
                         continue
+                    if ep is self.forward:  # from the watching ground station
+                        self.counters.forwarded_down += 1
+                        self._forward_down(m)
+                        continue
                     self.counters.received += 1
                     self.routes[m.get_srcSystem()] = (ep, addr)
+                    self._forward_up(m)
                     out.append(m)
         return out
 
