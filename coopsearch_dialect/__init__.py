@@ -10,7 +10,8 @@ ground side); it holds no state of either. It provides
 * :class:`ScanReceiver`: the ground-side half of reliable scan delivery: it
   acknowledges every COOPSEARCH_SCAN copy and reports each scan exactly once.
 
-Message ids: COOPSEARCH_SCAN = 59100, COOPSEARCH_SCAN_ACK = 59101. The block
+Message ids: COOPSEARCH_SCAN = 59100, COOPSEARCH_SCAN_ACK = 59101,
+COOPSEARCH_SENSOR_STATUS = 59102. The block
 59100-59109 is allocated by no dialect in the mavlink/mavlink repository (its
 ``all.xml`` gives public dialects 52100 upwards and storm32 60000 upwards), so generic
 tools built on common.xml see unknown-but-valid frames and carry on.
@@ -25,8 +26,10 @@ from . import coopsearch as mavlink
 
 MSG_ID_SCAN = mavlink.MAVLINK_MSG_ID_COOPSEARCH_SCAN
 MSG_ID_SCAN_ACK = mavlink.MAVLINK_MSG_ID_COOPSEARCH_SCAN_ACK
+MSG_ID_SENSOR_STATUS = mavlink.MAVLINK_MSG_ID_COOPSEARCH_SENSOR_STATUS
 
-__all__ = ["mavlink", "connect", "ScanReceiver", "Scan", "MSG_ID_SCAN", "MSG_ID_SCAN_ACK"]
+__all__ = ["mavlink", "connect", "ScanReceiver", "Scan", "MSG_ID_SCAN", "MSG_ID_SCAN_ACK",
+           "MSG_ID_SENSOR_STATUS"]
 
 
 def connect(device: str, source_system: int = 255, source_component: int = 190, **kwargs: Any):
@@ -76,6 +79,8 @@ class _Stream:
     session: int
     below: int = 0  # every seq < below has been delivered
     above: set[int] = field(default_factory=set)  # delivered seqs >= below
+    announced: int = 0  # next_seq of the latest COOPSEARCH_SENSOR_STATUS
+    step: int = 0  # step of that status
 
     def seen(self, seq: int) -> bool:
         return seq < self.below or seq in self.above
@@ -94,7 +99,9 @@ class ScanReceiver:
     first time a (system, component, session, seq) arrives and ``None`` for repeats and
     for other messages. Each COOPSEARCH_SCAN copy is acknowledged through ``mav`` (a
     pymavlink ``MAVLink`` object or connection whose ``mav`` attribute is one), because
-    a lost ack makes the sensor send the scan again.
+    a lost ack makes the sensor send the scan again. COOPSEARCH_SENSOR_STATUS tells how
+    many scans the sensor has made; :meth:`missing` says how many of those have not
+    arrived yet (0 means: everything up to :meth:`step_of` is here).
     """
 
     def __init__(self, mav: Any = None) -> None:
@@ -109,9 +116,37 @@ class ScanReceiver:
             msg.get_srcSystem(), msg.get_srcComponent(), msg.session, msg.seq
         )
 
+    def _stream(self, key: tuple[int, int], session: int) -> _Stream:
+        stream = self._streams.get(key)
+        if stream is None or stream.session != session:
+            stream = self._streams[key] = _Stream(session)
+        return stream
+
+    def missing(self, system: int, component: int | None = None) -> int:
+        """Scans announced by the sensor(s) of ``system`` that have not been delivered."""
+        n = 0
+        for (sysid, comp), st in self._streams.items():
+            if sysid == system and (component is None or comp == component):
+                n += max(0, st.announced - st.below - sum(1 for s in st.above if s < st.announced))
+        return n
+
+    def step_of(self, system: int, component: int | None = None) -> int:
+        """Latest world step the sensor(s) of ``system`` announced as complete."""
+        steps = [st.step for (sysid, comp), st in self._streams.items()
+                 if sysid == system and (component is None or comp == component)]
+        return min(steps) if steps else 0
+
     def handle(self, msg: Any) -> Scan | None:
         """Process one message; acknowledge scans; return a new scan or ``None``."""
-        if msg is None or msg.get_msgId() != MSG_ID_SCAN:
+        if msg is None:
+            return None
+        mid = msg.get_msgId()
+        if mid == MSG_ID_SENSOR_STATUS:
+            st = self._stream((msg.get_srcSystem(), msg.get_srcComponent()), msg.session)
+            st.announced = max(st.announced, msg.next_seq)
+            st.step = max(st.step, msg.step)
+            return None
+        if mid != MSG_ID_SCAN:
             return None
         if self.mav is not None:
             mav = getattr(self.mav, "mav", self.mav)
@@ -121,9 +156,7 @@ class ScanReceiver:
     def accept(self, msg: Any) -> Scan | None:
         """Deduplicate without acknowledging (for callers that send acks themselves)."""
         key = (msg.get_srcSystem(), msg.get_srcComponent())
-        stream = self._streams.get(key)
-        if stream is None or stream.session != msg.session:
-            stream = self._streams[key] = _Stream(msg.session)
+        stream = self._stream(key, msg.session)
         if stream.seen(msg.seq):
             self.duplicates += 1
             return None

@@ -6328,6 +6328,7 @@ MAVLINK_MSG_ID_BAD_DATA = -1
 MAVLINK_MSG_ID_UNKNOWN = -2
 MAVLINK_MSG_ID_COOPSEARCH_SCAN = 59100
 MAVLINK_MSG_ID_COOPSEARCH_SCAN_ACK = 59101
+MAVLINK_MSG_ID_COOPSEARCH_SENSOR_STATUS = 59102
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6633,6 +6634,51 @@ class MAVLink_coopsearch_scan_ack_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_coopsearch_scan_ack_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_coopsearch_sensor_status_message(MAVLink_message):
+    """
+    State of the scan stream, sent by the payload component once per
+    second and at the end of each world step (lockstep runs). A
+    receiver that has every seq below next_seq of this session has
+    every scan of the steps up to step.
+    """
+
+    id = MAVLINK_MSG_ID_COOPSEARCH_SENSOR_STATUS
+    msgname = "COOPSEARCH_SENSOR_STATUS"
+    fieldnames = ["session", "next_seq", "step", "time_usec", "unacked"]
+    ordered_fieldnames = ["time_usec", "session", "next_seq", "step", "unacked"]
+    fieldtypes = ["uint32_t", "uint32_t", "uint32_t", "uint64_t", "uint16_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us"}
+    native_format = bytearray(b"<QIIIH")
+    orders = [1, 2, 3, 0, 4]
+    lengths = [1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0]
+    crc_extra = 218
+    unpacker = struct.Struct("<QIIIH")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, session: int, next_seq: int, step: int, time_usec: int, unacked: int):
+        MAVLink_message.__init__(self, MAVLink_coopsearch_sensor_status_message.id, MAVLink_coopsearch_sensor_status_message.msgname)
+        self._fieldnames = MAVLink_coopsearch_sensor_status_message.fieldnames
+        self._instance_field = MAVLink_coopsearch_sensor_status_message.instance_field
+        self._instance_offset = MAVLink_coopsearch_sensor_status_message.instance_offset
+        self.session = session
+        self.next_seq = next_seq
+        self.step = step
+        self.time_usec = time_usec
+        self.unacked = unacked
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.session, self.next_seq, self.step, self.unacked), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_coopsearch_sensor_status_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -16710,6 +16756,7 @@ setattr(MAVLink_heartbeat_message, "name", mavlink_msg_deprecated_name_property(
 mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_COOPSEARCH_SCAN: MAVLink_coopsearch_scan_message,
     MAVLINK_MSG_ID_COOPSEARCH_SCAN_ACK: MAVLink_coopsearch_scan_ack_message,
+    MAVLINK_MSG_ID_COOPSEARCH_SENSOR_STATUS: MAVLink_coopsearch_sensor_status_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17387,6 +17434,38 @@ class MAVLink(object):
 
         """
         self.send(self.coopsearch_scan_ack_encode(target_system, target_component, session, seq), force_mavlink1=force_mavlink1)
+
+    def coopsearch_sensor_status_encode(self, session: int, next_seq: int, step: int, time_usec: int, unacked: int) -> MAVLink_coopsearch_sensor_status_message:
+        """
+        State of the scan stream, sent by the payload component once per
+        second and at the end of each world step (lockstep runs). A
+        receiver that has every seq below next_seq of this session has
+        every scan of the steps up to step.
+
+        session                   : Session of the scan stream (as in COOPSEARCH_SCAN). (type:uint32_t)
+        next_seq                  : Number of scans reported so far in the session (the next seq to be used). (type:uint32_t)
+        step                      : Last world step marked complete by the world, 0 if unused. (type:uint32_t)
+        time_usec                 : Simulation time since the vehicle started. [us] (type:uint64_t)
+        unacked                   : Scans sent but not yet acknowledged (saturates at 65535). (type:uint16_t)
+
+        """
+        return MAVLink_coopsearch_sensor_status_message(session, next_seq, step, time_usec, unacked)
+
+    def coopsearch_sensor_status_send(self, session: int, next_seq: int, step: int, time_usec: int, unacked: int, force_mavlink1: bool = False) -> None:
+        """
+        State of the scan stream, sent by the payload component once per
+        second and at the end of each world step (lockstep runs). A
+        receiver that has every seq below next_seq of this session has
+        every scan of the steps up to step.
+
+        session                   : Session of the scan stream (as in COOPSEARCH_SCAN). (type:uint32_t)
+        next_seq                  : Number of scans reported so far in the session (the next seq to be used). (type:uint32_t)
+        step                      : Last world step marked complete by the world, 0 if unused. (type:uint32_t)
+        time_usec                 : Simulation time since the vehicle started. [us] (type:uint64_t)
+        unacked                   : Scans sent but not yet acknowledged (saturates at 65535). (type:uint16_t)
+
+        """
+        self.send(self.coopsearch_sensor_status_encode(session, next_seq, step, time_usec, unacked), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

@@ -2,7 +2,7 @@
 <!--
   coopsearch: the project's MAVLink dialect.
 
-  It includes common.xml unchanged and adds the two messages of the search-sensor
+  It includes common.xml unchanged and adds the messages of the search-sensor
   service. Message ids 59100-59109 are used: no dialect of the mavlink/mavlink
   repository allocates them (its all.xml allocates 52100 upwards to the next public
   dialect and 60000 upwards to storm32), so ground stations built on common.xml or
@@ -45,6 +45,14 @@
       <field type="uint8_t" name="target_component">Component ID of the sensor.</field>
       <field type="uint32_t" name="session">Session of the acknowledged scan.</field>
       <field type="uint32_t" name="seq">Sequence number of the acknowledged scan.</field>
+    </message>
+    <message id="59102" name="COOPSEARCH_SENSOR_STATUS">
+      <description>State of the scan stream, sent by the payload component once per second and at the end of each world step (lockstep runs). A receiver that has every seq below next_seq of this session has every scan of the steps up to step.</description>
+      <field type="uint32_t" name="session">Session of the scan stream (as in COOPSEARCH_SCAN).</field>
+      <field type="uint32_t" name="next_seq">Number of scans reported so far in the session (the next seq to be used).</field>
+      <field type="uint32_t" name="step">Last world step marked complete by the world, 0 if unused.</field>
+      <field type="uint64_t" name="time_usec" units="us">Simulation time since the vehicle started.</field>
+      <field type="uint16_t" name="unacked">Scans sent but not yet acknowledged (saturates at 65535).</field>
     </message>
   </messages>
 </mavlink>

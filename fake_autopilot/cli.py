@@ -98,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--home", type=_home, default=DEFAULT_HOME, help="LAT,LON,ALT of home (ALT AMSL, m)")
     p.add_argument("--heading", type=float, default=0.0, help="initial heading, degrees")
     p.add_argument("--count", type=int, default=1, help="number of vehicles (sysid S+i on port P+i)")
+    p.add_argument("--port-step", type=int, default=1,
+                   help="vehicle i uses port P+i*STEP (0: all udpout to one port, e.g. one MAVSDK or QGC)")
     p.add_argument("--spacing", type=_nonneg, default=0.0, help="metres between the homes of consecutive vehicles (east)")
     p.add_argument("--arm-settle", type=_nonneg, default=None,
                    help="seconds of simulated time before arming is allowed (default: ardupilot 5, px4 0)")
@@ -133,8 +135,11 @@ def configs_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser)
         mode, host, port = parse_endpoint(args.connect)
     except ValueError as e:
         parser.error(str(e))
-    if port + args.count - 1 > 65535 or (mode == "udpin" and port == 0 and args.count > 1):
-        parser.error(f"ports {port}..{port + args.count - 1} out of range")
+    if args.port_step < 0 or (args.port_step == 0 and mode == "udpin" and args.count > 1):
+        parser.error("--port-step must be >= 1 for udpin (vehicles cannot share a listening port), >= 0 for udpout")
+    last_port = port + (args.count - 1) * args.port_step
+    if last_port > 65535 or (mode == "udpin" and port == 0 and args.count > 1):
+        parser.error(f"ports {port}..{last_port} out of range")
     key = None
     if args.signing_key:
         try:
@@ -154,7 +159,7 @@ def configs_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser)
             lat, lon = Geo(lat, lon, alt).to_latlon(0.0, args.spacing * i)
         configs.append(VehicleConfig(
             sysid=args.sysid + i, autopilot=args.autopilot, vehicle=args.vehicle,
-            endpoint=f"{mode}:{host}:{port + i}", home=(lat, lon, alt), heading_deg=args.heading,
+            endpoint=f"{mode}:{host}:{port + i * args.port_step}", home=(lat, lon, alt), heading_deg=args.heading,
             arm_settle_s=args.arm_settle, signing_key=key, sensor_component=args.sensor_component,
             faults=FaultConfig(loss_out=loss_out, loss_in=loss_in, latency_ms=args.latency_ms,
                                jitter_ms=args.jitter_ms, duplicate=args.duplicate, reorder=args.reorder,

@@ -97,6 +97,13 @@ class Flavour:
     flight_sw_version: int = 0
     roles: dict[str, Role] = field(default_factory=dict)
     unarmable: dict[str, tuple[str, ...]] = field(default_factory=dict)  # behaviours, per kind
+    # MAV_CMD_NAV_TAKEOFF: PX4 takes param7 as AMSL (NaN: MIS_TAKEOFF_ALT) and switches to its
+    # takeoff mode, then holds; ArduPilot takes it relative to home and only in GUIDED.
+    takeoff_alt_amsl: bool = False
+    takeoff_mode: bool = False
+    hold_after_takeoff: bool = False
+    # DO_REPOSITION outside GUIDED: ArduPilot only with MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+    reposition_needs_mode_flag: bool = False
     mission_capacity: int = 500
     fence_capacity: int = 100
     rally_capacity: int = 20
@@ -208,6 +215,7 @@ class Px4(Flavour):
         self.param_bytewise = True
         self.flight_sw_version = _version(1, 15, 4)
         self.unarmable = {"copter": (RTL, LAND), "plane": (RTL, LAND)}
+        self.takeoff_alt_amsl = self.takeoff_mode = self.hold_after_takeoff = True
         self.default_streams_hz = {
             mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
             mav.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
@@ -297,6 +305,7 @@ class ArduPilot(Flavour):
         self.param_bytewise = False
         self.flight_sw_version = _version(4, 5, 7)
         self.unarmable = {"copter": (AUTO, RTL, LAND), "plane": (RTL,)}
+        self.reposition_needs_mode_flag = True
         self.default_streams_hz = {}
         self.roles = {
             "disarm_delay": Role("DISARM_DELAY"), "wp_speed": Role("WPNAV_SPEED", 0.01),

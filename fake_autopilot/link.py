@@ -138,6 +138,8 @@ class Link:
         self.faults = faults or FaultConfig()
         self.faults.validate()
         self.rng = random.Random(self.faults.seed)
+        f = self.faults
+        self._clean = not (f.loss_out or f.latency_ms or f.jitter_ms or f.duplicate or f.reorder or f.outages)
         self.sim_time = sim_time
         self.stats: Counter = Counter()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -202,6 +204,9 @@ class Link:
         return max(0.0, f.latency_ms + (self.rng.uniform(-f.jitter_ms, f.jitter_ms) if f.jitter_ms else 0.0)) / 1000.0
 
     def _outbound(self, data: bytes) -> None:
+        if self._clean:  # no faults configured: straight out
+            self._sendto(data)
+            return
         f = self.faults
         if self._in_outage():
             self.stats["tx_dropped_outage"] += 1

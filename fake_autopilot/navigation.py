@@ -20,7 +20,6 @@ if TYPE_CHECKING:
     from .vehicle import Vehicle
 
 NAV_ALT_FRAMES_AMSL = (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT)
-DO_COMMANDS_SKIPPED = "skipped"
 
 
 @dataclass
@@ -166,7 +165,7 @@ class Navigator:
                 self.takeoff_alt = None
                 if b == fl.GUIDED:
                     self.guided = self.hold
-                if b == fl.TAKEOFF and self.kind == "copter":
+                if b == fl.TAKEOFF and v.flavour.hold_after_takeoff:
                     hold = self.hold
                     v.set_mode(v.flavour.mode_for(self.kind, fl.GUIDED), reason="takeoff complete")
                     self.hold = self.guided = hold
@@ -225,7 +224,7 @@ class Navigator:
 
     # -- mission execution ----------------------------------------------------------------
     def _mission(self, dt: float) -> Guidance:
-        v, s = self.v, self.v.state
+        s = self.v.state
         items = self.items()
         for _ in range(len(items) + 1):  # run through DO items in one step
             if self.complete or self.current >= len(items):

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import math
-import select
+import selectors
 import socket
 import threading
 import time
@@ -55,6 +55,8 @@ class Swarm:
         self._running = threading.Event()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
+        self._selector = selectors.DefaultSelector()  # epoll on Linux: no 1024-socket limit
+        self._selector.register(self._wake_r, selectors.EVENT_READ)
         self.sim_time = 0.0
         self.busy_s = 0.0  # wall time the I/O thread spent working (not waiting)
         self.error: BaseException | None = None
@@ -69,6 +71,7 @@ class Swarm:
             v = Vehicle(cfg, lock=self.lock)
             v.sim_time = self.sim_time
             self.vehicles.append(v)
+            self._selector.register(v.link.sock, selectors.EVENT_READ)
         self._wake()
         return v
 
@@ -114,6 +117,10 @@ class Swarm:
         with self.lock:
             for v in self.vehicles:
                 v.close()
+        try:
+            self._selector.close()
+        except (OSError, ValueError):
+            pass
         for s in (self._wake_r, self._wake_w):
             try:
                 s.close()
@@ -164,16 +171,16 @@ class Swarm:
         try:
             while self._running.is_set():
                 with self.lock:
-                    fds = [v.link.sock for v in self.vehicles if not v.link.closed]
                     due = min((v.link.next_due() for v in self.vehicles), default=math.inf)
                 now = time.monotonic()
                 timeout = min(0.05, max(0.0, due - now))
                 if not self.lockstep:
                     timeout = min(timeout, max(0.0, next_tick - now))
                 try:
-                    ready, _, _ = select.select(fds + [self._wake_r], [], [], timeout)
+                    ready = [key.fileobj for key, _ in self._selector.select(timeout)]
                 except (OSError, ValueError):
-                    ready = []  # a socket closed under us; rebuild the list
+                    ready = []  # closed under us while stopping
+                    time.sleep(0.01)
                 t0 = time.monotonic()
                 if self._wake_r in ready:
                     try:
@@ -183,7 +190,11 @@ class Swarm:
                 with self.lock:
                     now = time.monotonic()
                     for v in self.vehicles:
-                        v.poll(now)
+                        try:
+                            v.poll(now)
+                        except Exception:  # one vehicle's bug must not silence the others
+                            v.stats["internal_error"] += 1
+                            log.exception("vehicle %d: error while serving its link", v.sysid)
                     if not self.lockstep and now >= next_tick:
                         self._advance((now - last) * self.speedup)
                         last = now

@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 import coopsearch_dialect as cd
 from coopsearch_dialect import mavlink as mav
-from fake_autopilot import Swarm, VehicleConfig
+from fake_autopilot import Swarm
 
 NAN = math.nan
 
@@ -99,11 +99,11 @@ class Ground:
 
 def fly_up(ground: Ground, v: Any, alt: float = 10.0) -> None:
     """Arm and take off (flavour-appropriate) and wait until near ``alt``."""
-    if v.flavour.name == "ardupilot":
+    if not v.flavour.takeoff_mode:  # ArduPilot: takeoff only in GUIDED
         guided = v.flavour.mode_by_name(v.config.vehicle, "GUIDED")
         assert ground.command(v.sysid, mav.MAV_CMD_DO_SET_MODE, 1, guided.custom_mode).result == 0
     assert ground.command(v.sysid, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-    alt_param = alt if v.flavour.name == "ardupilot" else v.geo.alt0 + alt
+    alt_param = v.geo.alt0 + alt if v.flavour.takeoff_alt_amsl else alt
     assert ground.command(v.sysid, mav.MAV_CMD_NAV_TAKEOFF, NAN, NAN, NAN, NAN, NAN, NAN, alt_param).result == 0
     end = time.monotonic() + 10
     while v.alt < alt - 0.5 and time.monotonic() < end:

@@ -52,7 +52,8 @@ class VehicleConfig:
     mission_faults: MissionFaults = field(default_factory=MissionFaults)
     signing_key: bytes | None = None
     sensor_component: int = mav.MAV_COMP_ID_ONBOARD_COMPUTER
-    scan_retry_s: float = 0.2
+    scan_retry_s: float = 0.2  # first repeat of an unacknowledged scan (wall s) ...
+    scan_retry_max_s: float = 0.5  # ... doubling up to this; small, as repeats are cheap
     max_dt: float = 0.1  # largest physics sub-step, simulated seconds
 
     def validate(self) -> None:
@@ -69,6 +70,8 @@ class VehicleConfig:
             raise ValueError("sensor component must be 2..255")
         if self.arm_settle_s is not None and not self.arm_settle_s >= 0:
             raise ValueError("arm settle time must be >= 0")
+        if not 0 < self.scan_retry_s <= self.scan_retry_max_s:
+            raise ValueError("scan retry times must satisfy 0 < scan_retry_s <= scan_retry_max_s")
         if not 0 < self.max_dt <= 1.0:
             raise ValueError("max_dt must be in (0, 1]")
         self.faults.validate()
@@ -88,9 +91,8 @@ class Vehicle:
         self.limits = replace(PLANE_LIMITS if config.vehicle == "plane" else COPTER_LIMITS)
         self.mav_type = mav.MAV_TYPE_FIXED_WING if config.vehicle == "plane" else mav.MAV_TYPE_QUADROTOR
         self.settle_s = self.flavour.default_arm_settle_s if config.arm_settle_s is None else config.arm_settle_s
-        self.stats: Counter = Counter()
         self.link = Link(config.endpoint, replace(config.faults), config.signing_key, lambda: self.sim_time)
-        self.stats = self.link.stats  # one counter for link and services
+        self.stats: Counter = self.link.stats  # one set of counters for the link and the services
         self.armed = False
         self.alive = True
         self.terminated = False
@@ -112,9 +114,13 @@ class Vehicle:
         self.mission = MissionService(self)
         self.commands = CommandService(self)
         self.ftp = FtpService(self)
-        self.sensor = SensorComponent(self, config.sensor_component, config.scan_retry_s)
+        self.sensor = SensorComponent(self, config.sensor_component, config.scan_retry_s,
+                                      config.scan_retry_max_s)
         self.services: list[Service] = [self.heartbeat, self.telemetry, self.mission, self.params,
                                         self.commands, self.ftp, self.sensor]
+        # only services that do periodic work are called every tick
+        self._tickers = [s for s in self.services if type(s).tick is not Service.tick]
+        self._wall_tickers = [s for s in self.services if type(s).wall_tick is not Service.wall_tick]
         self._routes: dict[str, list[tuple[int, Callable[[Any], None]]]] = {}
         for s in self.services:
             for name, fn in s.handlers().items():
@@ -350,7 +356,7 @@ class Vehicle:
                     self.disarm(reason="landed" if landed else "auto disarm")
             else:
                 self.ground_time = 0.0
-        for svc in self.services:
+        for svc in self._tickers:
             svc.tick()
 
     def poll(self, now: float | None = None) -> None:
@@ -363,7 +369,7 @@ class Vehicle:
             return
         for m in msgs:
             self.handle(m)
-        for svc in self.services:
+        for svc in self._wall_tickers:
             svc.wall_tick(now)
 
     # -- inbound ----------------------------------------------------------------------------

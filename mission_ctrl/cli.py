@@ -194,13 +194,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             from sim_bridge.closed_loop import LoopOptions, run_mavlink
 
-            if args.connect:
-                raise CliError("--connect (external autopilots) is not supported yet; "
-                               "omit it to fly the built-in fake autopilots")
+            if args.connect and (args.loss or args.latency_ms):
+                raise CliError("--loss and --latency-ms act on the built-in vehicles, "
+                               "not on external ones (--connect)")
             opts = LoopOptions(
                 lockstep=args.speedup is None, speedup=args.speedup or 10.0, loss=args.loss,
                 latency_ms=args.latency_ms, autopilot=args.autopilot, vehicle=args.vehicle,
-                gcs=args.gcs,
+                gcs=args.gcs, connect=tuple(args.connect),
             )
             summary = run_mavlink(s, args.strategy, s.seed, out, opts, progress,
                                   log=None if args.quiet else (lambda m: bar.write(f"  {m}")))

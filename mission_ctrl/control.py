@@ -31,7 +31,7 @@ from coopsearch_dialect import Scan, mavlink
 from .geo import GeoGrid
 from .link import GroundLink, LinkError
 from .link import action, telemetry
-from .link.command import CommandTx
+from .link.command import CommandTx, result_name
 from .search.grid import N_ORIENT
 from .search.planner import decide
 from .search.session import SearchSession
@@ -72,11 +72,14 @@ class StepReport:
 class ArmTx(CommandTx):
     """Arm, retrying while the vehicle says it is not ready (estimator settling etc.)."""
 
-    def __init__(self, sysid: int, timeout: float, retry: float) -> None:
-        super().__init__(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0])
+    def __init__(self, sysid: int, timeout: float, retry: float, ack_timeout: float = 0.3) -> None:
+        # unanswered tries are repeated until the deadline, like refusals
+        super().__init__(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0],
+                         timeout=ack_timeout, retries=10**6)
         self.until, self.retry_period, self.wait_until = timeout, retry, None
 
     def start(self, now: float) -> None:
+        self.start_time = now
         self.until += now
         super().start(now)
 
@@ -87,6 +90,10 @@ class ArmTx(CommandTx):
         super().fail(error)
 
     def tick(self, now: float) -> None:
+        if now > self.until and not self.done:
+            super().fail(f"not armed within {self.until - self.start_time:g} s"
+                         + (f" ({result_name(self.result)})" if self.result is not None else ""))
+            return
         if self.wait_until is not None:
             if now >= self.wait_until:
                 self.wait_until, self.attempts = None, 0
@@ -128,7 +135,8 @@ def prepare_team(
              "switching to GUIDED")
     pending = list(sysids)
     for attempt in range(3):  # a vehicle that disarmed itself before takeoff is armed again
-        _run_all(link, [ArmTx(s, cfg.arm_timeout, cfg.arm_retry) for s in pending],
+        _run_all(link, [ArmTx(s, cfg.arm_timeout, cfg.arm_retry, cfg.command_timeout)
+                        for s in pending],
                  cfg.arm_timeout + 10.0, "arming")
         say("armed")
         txs = []

@@ -64,6 +64,7 @@ class LoopOptions:
     on_ports: Callable[[list[int]], None] | None = None  # told the ground's UDP ports (tests)
     step_timeout: float = 60.0  # s the ground waits for a vehicle's next scan
     gcs: str | None = None  # a ground station endpoint that watches the team (udpout:HOST:PORT)
+    connect: tuple[str, ...] = ()  # external autopilots instead of built-in ones
 
 
 def run_draws(s: Scenario, seed: int, run: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -317,51 +318,76 @@ def run_mavlink(
     progress: Callable[[int, dict, str], None] | None = None,
     log: Callable[[str], None] | None = None,
 ) -> dict:
-    """Fly one mission over MAVLink with built-in fake autopilots; write ``out``."""
+    """Fly one mission over MAVLink; write ``out``.
+
+    With ``opts.connect`` the vehicles are external autopilots at those endpoints (one
+    each, N = their number, free-running); otherwise built-in fake autopilots.
+    """
     opts = opts or LoopOptions()
     s = replace(scenario, strategies=(strategy,), runs=1, seed=seed)
+    if opts.connect:
+        s = replace(s, N=len(opts.connect))
     grid = make_grid(s.Lx, s.Ly)
     geo = s.geo()
     world = World.draw(s, seed, 0)
     u_sensor, u_threat = run_draws(s, seed)
     N = s.N
-    sysids = list(range(1, N + 1))
+    first_cells = LockstepWorld.first_cells_of(s)
+    starts = start_states(grid, N)
     writer = RunWriter(out, s)
     t0 = time.perf_counter()
     error = None
+    swarm = bridge = None
 
+    if opts.connect:
+        from .external import ExternalBridge
+
+        bridge = ExternalBridge(list(opts.connect), s, world, geo, u_sensor, u_threat, first_cells)
+        try:
+            sysids = bridge.sysids(timeout=15.0)
+        except TimeoutError as e:
+            bridge.close()
+            writer.close()
+            raise LinkError(str(e)) from None
+        if len(set(sysids)) != len(sysids):
+            bridge.close()
+            writer.close()
+            raise LinkError(f"two endpoints lead to the same system id: {sysids}")
+        lw = bridge
+    else:
+        sysids = list(range(1, N + 1))
     link = GroundLink([f"udpin:127.0.0.1:0" for _ in range(N)], team=sysids, forward=opts.gcs)
     ports = [ep.local_port for ep in link.transport.endpoints]
-    swarm = Swarm(lockstep=opts.lockstep, speedup=opts.speedup)
-    faults = FaultConfig(loss_out=opts.loss, loss_in=opts.loss, latency_ms=opts.latency_ms)
     if opts.on_ports:
         opts.on_ports(ports)
-    starts = start_states(grid, N)
-    vehicles = []
-    for i, sysid in enumerate(sysids):
-        x, y, o = grid.decode(int(starts[i]))
-        lat, lon = geo.cell_center(x, y)
-        vehicles.append(swarm.add(VehicleConfig(
-            sysid=sysid, autopilot=opts.autopilot, vehicle=opts.vehicle,
-            endpoint=f"udpout:127.0.0.1:{ports[i]}", home=(float(lat), float(lon), geo.alt0),
-            heading_deg=float(geo.yaw(o)),
-            faults=replace(faults, seed=seed * 1000 + i, outages=(
-                ((opts.silence[i], 1e12),) if i in opts.silence else ())),
-        )))
-    first_cells = LockstepWorld.first_cells_of(s)
-    if opts.lockstep:
-        lw = LockstepWorld(swarm, vehicles, s, world, geo, u_sensor, u_threat, opts.wait_timeout)
-    else:
-        lw = FreeWorld(vehicles, s, world, geo, u_sensor, u_threat, first_cells)
-        if opts.speedup > SETUP_SPEEDUP:  # arming and takeoff at a pace the ground can follow
-            lw.speedup, swarm.speedup = opts.speedup, SETUP_SPEEDUP
-        swarm.on_tick(lw)
+    if bridge is None:
+        swarm = Swarm(lockstep=opts.lockstep, speedup=opts.speedup)
+        faults = FaultConfig(loss_out=opts.loss, loss_in=opts.loss, latency_ms=opts.latency_ms)
+        vehicles = []
+        for i, sysid in enumerate(sysids):
+            x, y, o = grid.decode(int(starts[i]))
+            lat, lon = geo.cell_center(x, y)
+            vehicles.append(swarm.add(VehicleConfig(
+                sysid=sysid, autopilot=opts.autopilot, vehicle=opts.vehicle,
+                endpoint=f"udpout:127.0.0.1:{ports[i]}", home=(float(lat), float(lon), geo.alt0),
+                heading_deg=float(geo.yaw(o)),
+                faults=replace(faults, seed=seed * 1000 + i, outages=(
+                    ((opts.silence[i], 1e12),) if i in opts.silence else ())),
+            )))
+        if opts.lockstep:
+            lw = LockstepWorld(swarm, vehicles, s, world, geo, u_sensor, u_threat, opts.wait_timeout)
+        else:
+            lw = FreeWorld(vehicles, s, world, geo, u_sensor, u_threat, first_cells)
+            if opts.speedup > SETUP_SPEEDUP:  # arming and takeoff at a pace the ground can follow
+                lw.speedup, swarm.speedup = opts.speedup, SETUP_SPEEDUP
+            swarm.on_tick(lw)
+    lockstep = opts.lockstep and bridge is None
     session = SearchSession(grid, s.strategy_params(strategy), world.threat, N, s.p0, s.confirm)
     keys = tie_keys(seed, 0, s.T_f, N)
     # telemetry rates are in simulated time: scale them so that a fast clock does not
     # flood the ground (it needs positions only to see the vehicles reach their start)
-    scale = 1.0 if opts.lockstep else min(1.0, 10.0 / opts.speedup)
-    cfg = ControlConfig(strict=opts.lockstep, step_timeout=opts.step_timeout, stream_scale=scale)
+    scale = 1.0 if lockstep or bridge else min(1.0, 10.0 / opts.speedup)
+    cfg = ControlConfig(strict=lockstep, step_timeout=opts.step_timeout, stream_scale=scale)
     ctl = SearchController(link, geo, session, sysids, keys, s.T_f, cfg)
     cells_flown: list[list[int]] = [[int(grid.cell_of[starts[i]])] for i in range(N)]
     is_target = world.target_mask
@@ -378,9 +404,12 @@ def run_mavlink(
             progress(t, m, f"late {rep.late} rx {c.received} bad {c.bad_data}")
 
     try:
-        swarm.start()
-        if opts.lockstep:
-            lw.thread.start()
+        if bridge is not None:
+            bridge.start(ports)
+        else:
+            swarm.start()
+            if lockstep:
+                lw.thread.start()
         prepare_team(link, sysids, geo, [grid.decode(int(x))[:2] for x in starts], cfg, log)
         ctl.run(on_step)  # begin() sends lambda(1)
         errs = return_team(link, [sysids[i] for i in np.flatnonzero(session.fleet.alive[0])])
@@ -394,26 +423,31 @@ def run_mavlink(
         raise
     finally:
         lw.stop.set()
-        if opts.lockstep:
-            lw.thread.join(5.0)
-        swarm.stop()
+        if bridge is not None:
+            bridge.close()
+        else:
+            if lockstep:
+                lw.thread.join(5.0)
+            swarm.stop()
         link.close()
         writer.close()
         c = link.counters
         summary = writer.summary({
             "transport": "mavlink",
-            "clock": "lockstep" if opts.lockstep else f"free-running x{opts.speedup:g}",
+            "clock": ("external" if bridge is not None else
+                      "lockstep" if lockstep else f"free-running x{opts.speedup:g}"),
             "strategy": strategy,
             "seed": seed,
             "steps": s.T_f,
             "elapsed_s": time.perf_counter() - t0,
-            "error": error or lw.state.error,
+            "error": error or (None if bridge is not None else lw.state.error),
             "late_decisions": ctl.late,
             "link": {"received": c.received, "bad_data": c.bad_data,
                      "unknown_system": c.unknown_system, "sent": c.sent},
             "faults": {"loss": opts.loss, "latency_ms": opts.latency_ms},
-            "world": {"scans": lw.state.scans, "kills": lw.state.kills,
-                      "left_behind": lw.state.abandoned},
+            "world": ({"scans": bridge.scans, "kills": bridge.kills} if bridge is not None else
+                      {"scans": lw.state.scans, "kills": lw.state.kills,
+                       "left_behind": lw.state.abandoned}),
             "targets": world.targets.tolist(),
             "threats": world.threats.tolist(),
             "vehicles": [

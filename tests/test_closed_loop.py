@@ -1,6 +1,7 @@
 """The closed loop over MAVLink: equal to the direct run, robust to loss and silence."""
 
 import csv
+import os
 import socket
 import threading
 import time
@@ -180,3 +181,53 @@ def test_a_ground_station_on_the_gcs_port_sees_and_commands_every_vehicle(tmp_pa
     assert seen == {1, 2, 3, 4, 5}
     assert answered == {3}
     assert got == direct(tmp_path, s, "cooperative", 1)  # watching changes nothing
+
+
+def _consecutive_free_ports(n):
+    for base in range(21000 + (int(time.time() * 1000) % 2000) * 17, 60000, 7):
+        socks = []
+        try:
+            for i in range(n):
+                sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(sk)
+                sk.bind(("127.0.0.1", base + i))
+            return base
+        except OSError:
+            continue
+        finally:
+            for sk in socks:
+                sk.close()
+    raise RuntimeError("no free ports")
+
+
+def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path):
+    """Three fake-autopilot processes as the external vehicles (--connect)."""
+    import signal
+    import subprocess
+
+    base = _consecutive_free_ports(3)
+    proc = subprocess.Popen(
+        ["fake-autopilot", "--sysid", "11", "--autopilot", "ardupilot", "--count", "3",
+         "--connect", f"udpout:127.0.0.1:{base}", "--speedup", "20", "--quiet",
+         "--home", "47.397742,8.545594,488"],
+        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )
+    try:
+        s = sc.apply_sets(sc.preset("paper"), ["T_f=20", "pkill=0.6", "M=10"])
+        summary, got = fly(tmp_path, "ext", s, "cooperative", 0, step_timeout=20.0,
+                           connect=tuple(f"udpin:127.0.0.1:{base + i}" for i in range(3)))
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(10)
+    assert summary["error"] is None and summary["clock"] == "external"
+    assert [v["sysid"] for v in summary["vehicles"]] == [11, 12, 13]
+    assert int(got[-1][0]) == 20
+    killed = {i for k, i, _ in summary["world"]["kills"] if k < 20}  # the last may be late
+    assert killed, "pkill 0.6 over ten threats should shoot someone down"
+    everyone = {i for _, i, _ in summary["world"]["kills"]}
+    for i, v in enumerate(summary["vehicles"]):
+        if i in killed:
+            assert v["lost"] == "flight termination"
+        if i not in everyone:
+            assert v["lost"] is None
+    assert summary["world"]["scans"] >= 20

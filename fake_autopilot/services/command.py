@@ -126,12 +126,13 @@ class CommandService(Service):
         if v.state.airborne:
             return R.MAV_RESULT_DENIED if v.config.vehicle == "plane" else R.MAV_RESULT_ACCEPTED
         alt = c.param(7)
-        if v.flavour.name == "px4":
+        if v.flavour.takeoff_alt_amsl:
             default = v.setting("takeoff_alt", "takeoff_alt", 2.5)
-            rel = default if alt is None else alt - v.geo.alt0
-            if rel <= 0.5:
-                rel = default
-            v.navigator.request_takeoff(rel)
+            alt = default if alt is None else alt - v.geo.alt0
+            if alt <= 0.5:
+                alt = default
+        if v.flavour.takeoff_mode:
+            v.navigator.request_takeoff(alt)
             v.set_mode(v.flavour.mode_for(v.config.vehicle, fl.TAKEOFF), reason="takeoff")
             return R.MAV_RESULT_ACCEPTED
         if v.mode.behaviour not in (fl.GUIDED, fl.TAKEOFF):
@@ -205,7 +206,7 @@ class CommandService(Service):
         guided = v.flavour.mode_for(v.config.vehicle, fl.GUIDED)
         if v.mode.behaviour != fl.GUIDED:
             flags = int(c.param(2, 0) or 0)
-            if v.flavour.name == "ardupilot" and not flags & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
+            if v.flavour.reposition_needs_mode_flag and not flags & mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
                 return R.MAV_RESULT_DENIED
             v.set_mode(guided, reason="reposition")
         n, e, up = v.state.north, v.state.east, v.state.up

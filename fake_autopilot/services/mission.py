@@ -18,6 +18,7 @@ from typing import Any
 
 from coopsearch_dialect import mavlink as mav
 
+from .. import flavours as fl
 from ..navigation import MissionItem
 from . import Service
 
@@ -139,7 +140,6 @@ class MissionService(Service):
         nav = self.v.navigator
         items = self.plans[MT.MAV_MISSION_TYPE_MISSION]
         first = nav.first_item()
-        from .. import flavours as fl
         in_auto = self.v.mode.behaviour == fl.AUTO
         if len(items) <= first:
             state = MT.MISSION_STATE_NO_MISSION

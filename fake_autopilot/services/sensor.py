@@ -5,7 +5,9 @@ reads, and calls :meth:`SensorComponent.report`. Each scan goes out as COOPSEARC
 with a session number and a sequence number and is repeated (with back-off) until the
 ground answers COOPSEARCH_SCAN_ACK; the ground drops repeats by sequence number
 (``coopsearch_dialect.ScanReceiver``). So under packet loss no scan is lost while the
-vehicle lives, and none is counted twice.
+vehicle lives, and none is counted twice. COOPSEARCH_SENSOR_STATUS (with every payload
+heartbeat and on :meth:`SensorComponent.mark_step`) tells how many scans exist, so the
+ground also knows when it has the last ones.
 """
 
 from __future__ import annotations
@@ -46,8 +48,9 @@ class SensorComponent(Service):
     """Payload component (default MAV_COMP_ID_ONBOARD_COMPUTER) that reports scans."""
 
     MAX_PENDING = 100_000
+    RETRANSMIT_WINDOW = 64  # only the oldest unacknowledged scans are repeated
 
-    def __init__(self, vehicle: Any, component: int, retry_s: float = 0.2, max_retry_s: float = 2.0) -> None:
+    def __init__(self, vehicle: Any, component: int, retry_s: float = 0.2, max_retry_s: float = 0.5) -> None:
         super().__init__(vehicle)
         self.component = component
         self.retry_s = retry_s
@@ -58,6 +61,7 @@ class SensorComponent(Service):
         self.next_hb_sim = 0.0
         self.last_hb_wall = 0.0
         self.hook: SensorHook | None = None
+        self.step_marked = 0
 
     def attach(self, hook: SensorHook | None) -> None:
         """Let the world answer for the sensor: ``hook(vehicle, dt)`` is called after every
@@ -98,6 +102,21 @@ class SensorComponent(Service):
         v.stats["scans_reported"] += 1
         return seq
 
+    def mark_step(self, step: int) -> None:
+        """The world finished step ``step``: announce how many scans exist so far
+        (COOPSEARCH_SENSOR_STATUS), so the ground can tell it has them all."""
+        with self.v.lock:
+            self.step_marked = int(step)
+            self.send_status()
+
+    def status_message(self) -> Any:
+        return mav.MAVLink_coopsearch_sensor_status_message(
+            self.session, self.seq, self.step_marked, int(self.v.sim_time * 1e6), min(len(self.pending), 65535))
+
+    def send_status(self) -> None:
+        if self.v.alive:
+            self.send(self.status_message())
+
     @property
     def unacked(self) -> int:
         """Scans sent but not yet acknowledged."""
@@ -133,6 +152,7 @@ class SensorComponent(Service):
 
     def _beat(self) -> None:
         self.send(self.heartbeat_message())
+        self.send(self.status_message())
         self.next_hb_sim = self.v.sim_time + 1.0
         self.last_hb_wall = time.monotonic()
 
@@ -141,7 +161,11 @@ class SensorComponent(Service):
             self._beat()
         if not self.pending:
             return
+        budget = self.RETRANSMIT_WINDOW  # oldest first; bounds the repeats nobody acknowledges
         for p in self.pending.values():
+            if budget <= 0:
+                break
+            budget -= 1
             if now >= p.due:
                 self.send(p.msg)
                 p.attempts += 1

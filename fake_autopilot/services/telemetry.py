@@ -9,6 +9,7 @@ stays silent until a ground station asks.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Callable
 
 from coopsearch_dialect import mavlink as mav
@@ -48,6 +49,7 @@ class TelemetryService(Service):
         }
         self.intervals: dict[int, float] = {}  # msg id -> period (sim s)
         self.next_due: dict[int, float] = {}
+        self._earliest = math.inf  # smallest next_due: most ticks have nothing to send
         for msgid, hz in vehicle.flavour.default_streams_hz.items():
             self._set_period(msgid, 1.0 / hz)
 
@@ -62,6 +64,7 @@ class TelemetryService(Service):
         else:
             self.intervals[msgid] = period
             self.next_due[msgid] = self.v.sim_time
+            self._earliest = self.v.sim_time
 
     def default_period(self, msgid: int) -> float | None:
         hz = self.v.flavour.default_streams_hz.get(msgid)
@@ -124,11 +127,13 @@ class TelemetryService(Service):
 
     def tick(self) -> None:
         now = self.v.sim_time
-        for mid, due in list(self.next_due.items()):
-            if now >= due:
-                period = self.intervals[mid]
-                self.next_due[mid] = max(due + period, now)
-                self.send(self.builders[mid]())
+        if now < self._earliest:
+            return
+        due_now = [(mid, due) for mid, due in self.next_due.items() if now >= due]
+        for mid, due in due_now:
+            self.next_due[mid] = max(due + self.intervals[mid], now)
+            self.send(self.builders[mid]())
+        self._earliest = min(self.next_due.values(), default=math.inf)
 
     # -- builders -------------------------------------------------------------------------
     def sys_status(self) -> Any:
@@ -141,8 +146,7 @@ class TelemetryService(Service):
             int(v.battery_current() * 100), batt, 0, v.link.stats["rx_bad_crc"] & 0xFFFF, 0, 0, 0, 0)
 
     def system_time(self) -> Any:
-        import time as _t
-        return M.MAVLink_system_time_message(int(_t.time() * 1e6), self.v.boot_ms())
+        return M.MAVLink_system_time_message(int(time.time() * 1e6), self.v.boot_ms())
 
     def gps_raw_int(self) -> Any:
         v, s = self.v, self.v.state

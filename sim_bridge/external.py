@@ -1,0 +1,221 @@
+"""The world for external autopilots (ArduPilot or PX4 SITL, real vehicles, or
+``fake-autopilot`` processes): a MAVLink router with the world attached.
+
+Each external vehicle is reached at its own ``--connect`` endpoint; the bridge relays its
+frames to the ground link and back, unchanged. On the way it watches the vehicle's
+telemetry (GLOBAL_POSITION_INT) and the waypoints the ground sends it (DO_REPOSITION):
+when the vehicle reaches a new waypoint it makes a scan there and sends it to the ground
+as the vehicle's own sensor component would (COOPSEARCH_SCAN from the vehicle's system id,
+component 191, repeated until acknowledged); a vehicle the threats destroy is sent
+MAV_CMD_DO_FLIGHTTERMINATION once its last scan is acknowledged. External vehicles keep
+their own clock, so such a run is free-running.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from coopsearch_dialect import mavlink
+from mission_ctrl.geo import GeoGrid
+from mission_ctrl.link.transport import Endpoint
+from mission_ctrl.scenario import Scenario
+
+from .world import SensorModel, World
+
+SENSOR_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+RETRY_S = 0.2
+
+
+@dataclass
+class _Vehicle:
+    endpoint: Endpoint
+    to_ground: socket.socket
+    sysid: int | None = None
+    vehicle_addr: tuple[str, int] | None = None
+    lat: float | None = None
+    lon: float | None = None
+    alt: float | None = None
+    target: tuple[float, float] | None = None
+    last_scanned: tuple[float, float] | None = None
+    step: int = 0
+    pending: dict[int, tuple[bytes, float]] = field(default_factory=dict)  # seq -> frame, due
+    seq: int = 0
+    session: int = 0
+    doomed: str | None = None
+    terminated_at: float | None = None
+    encoder: Any = None
+
+
+class ExternalBridge:
+    """Relays N external vehicles to a ground link and plays the world for them."""
+
+    def __init__(self, connects: list[str], s: Scenario, world: World, geo: GeoGrid,
+                 u_sensor: np.ndarray, u_threat: np.ndarray,
+                 first_cells: list[tuple[int, int]]) -> None:
+        self.s, self.world, self.geo = s, world, geo
+        self.u_sensor, self.u_threat = u_sensor, u_threat
+        self.sensor = SensorModel(s.pc, s.pf)
+        self.is_target = world.target_mask
+        self.first_cells = first_cells
+        self.radius = geo.cell_size / 4
+        self.vehicles: list[_Vehicle] = []
+        self.ground_ports: list[int] | None = None
+        self.stop = threading.Event()
+        self.lock = threading.Lock()
+        self.scans = 0
+        self.kills: list[tuple[int, int, str]] = []
+        for spec in connects:
+            ep = Endpoint.open(spec)
+            g = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            g.bind(("127.0.0.1", 0))
+            g.setblocking(False)
+            self.vehicles.append(_Vehicle(ep, g, session=int(time.time_ns() % (2**31)) + 1))
+        self.thread = threading.Thread(target=self._loop, name="external-world", daemon=True)
+
+    def sysids(self, timeout: float) -> list[int]:
+        """The vehicles' system ids, from their first heartbeats (before the ground starts)."""
+        deadline = time.monotonic() + timeout
+        while any(v.sysid is None for v in self.vehicles):
+            if time.monotonic() > deadline:
+                missing = [v.endpoint.spec for v in self.vehicles if v.sysid is None]
+                raise TimeoutError(f"no heartbeat at {', '.join(missing)} within {timeout:g} s")
+            self._poll(0.05)
+        return [int(v.sysid) for v in self.vehicles]
+
+    def start(self, ground_ports: list[int]) -> None:
+        self.ground_ports = ground_ports
+        self.thread.start()
+
+    def close(self) -> None:
+        self.stop.set()
+        if self.thread.is_alive():
+            self.thread.join(5.0)
+        for v in self.vehicles:
+            v.endpoint.close()
+            v.to_ground.close()
+
+    # -- relaying --------------------------------------------------------------------------
+    def _loop(self) -> None:
+        while not self.stop.is_set():
+            self._poll(0.01)
+            now = time.monotonic()
+            for i, v in enumerate(self.vehicles):
+                self._world(i, v, now)
+
+    def _poll(self, timeout: float) -> None:
+        socks = {}
+        for v in self.vehicles:
+            socks[v.endpoint.sock] = ("vehicle", v)
+            socks[v.to_ground] = ("ground", v)
+        ready, _, _ = select.select(list(socks), [], [], timeout)
+        for sk in ready:
+            side, v = socks[sk]
+            while True:
+                try:
+                    data, addr = sk.recvfrom(65535)
+                except (BlockingIOError, InterruptedError, OSError):
+                    break
+                if side == "vehicle":
+                    v.vehicle_addr = addr
+                    self._from_vehicle(v, data, addr)
+                else:
+                    self._from_ground(v, data)
+
+    def _to_vehicle(self, v: _Vehicle, data: bytes) -> None:
+        addr = v.endpoint.peer or v.vehicle_addr
+        if addr is not None:
+            try:
+                v.endpoint.sock.sendto(data, addr)
+            except OSError:
+                pass
+
+    def _to_ground(self, v: _Vehicle, data: bytes) -> None:
+        if self.ground_ports is None:
+            return
+        try:
+            v.to_ground.sendto(data, ("127.0.0.1", self.ground_ports[self.vehicles.index(v)]))
+        except OSError:
+            pass
+
+    def _from_vehicle(self, v: _Vehicle, data: bytes, addr) -> None:
+        for m in v.endpoint.parser(addr).parse_buffer(data) or []:
+            if m.get_type() == "BAD_DATA":
+                continue
+            if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and v.sysid is None:
+                v.sysid = m.get_srcSystem()
+                v.encoder = mavlink.MAVLink(None, srcSystem=v.sysid, srcComponent=SENSOR_COMPID)
+            if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == v.sysid:
+                with self.lock:
+                    v.lat, v.lon, v.alt = m.lat / 1e7, m.lon / 1e7, m.relative_alt / 1000.0
+            self._to_ground(v, bytes(m.get_msgbuf()))
+
+    def _from_ground(self, v: _Vehicle, data: bytes) -> None:
+        parser = getattr(v, "_gparser", None)
+        if parser is None:
+            parser = v._gparser = mavlink.MAVLink(None)  # type: ignore[attr-defined]
+            parser.robust_parsing = True
+        for m in parser.parse_buffer(data) or []:
+            t = m.get_type()
+            if t == "BAD_DATA":
+                continue
+            if t == "COOPSEARCH_SCAN_ACK" and m.target_system == v.sysid:
+                if m.session == v.session:
+                    with self.lock:
+                        v.pending.pop(m.seq, None)
+                continue  # for the sensor this bridge plays, not for the autopilot
+            if t in ("COMMAND_INT", "COMMAND_LONG") and m.command == mavlink.MAV_CMD_DO_REPOSITION:
+                lat, lon = ((m.x / 1e7, m.y / 1e7) if t == "COMMAND_INT" else (m.param5, m.param6))
+                if math.isfinite(lat) and math.isfinite(lon):
+                    with self.lock:
+                        v.target = (lat, lon)
+            self._to_vehicle(v, bytes(m.get_msgbuf()))
+
+    # -- the world ---------------------------------------------------------------------------
+    def _world(self, i: int, v: _Vehicle, now: float) -> None:
+        s = self.s
+        with self.lock:
+            for seq, (frame, due) in list(v.pending.items()):
+                if now >= due:
+                    self._to_ground(v, frame)
+                    v.pending[seq] = (frame, now + RETRY_S)
+            if v.doomed is not None:
+                if not v.pending and (v.terminated_at is None or now - v.terminated_at > 0.5):
+                    v.terminated_at = now  # repeated until the vehicle stops flying
+                    cmd = mavlink.MAVLink_command_long_message(
+                        v.sysid, 1, mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 0, 1, 0, 0, 0, 0, 0, 0)
+                    self._to_vehicle(v, cmd.pack(mavlink.MAVLink(None, srcSystem=254, srcComponent=1)))
+                return
+            if v.target is None or v.lat is None or v.step > s.T_f or v.target == v.last_scanned:
+                return
+            gx, gy = self.geo.latlon_to_grid(v.lat, v.lon)
+            tx, ty = self.geo.latlon_to_grid(*v.target)
+            if (math.hypot(float(gx - tx), float(gy - ty)) > self.radius
+                    or abs((v.alt or 0.0) - self.geo.altitude) > 1.5):
+                return
+            x, y = (int(a) for a in self.geo.cell_of(v.lat, v.lon))
+            if v.step == 0 and (x, y) != tuple(self.first_cells[i]):
+                return  # still flying to the start
+            v.last_scanned = v.target
+            k = v.step = v.step + 1
+            c = y * s.Lx + x
+            b = bool(self.sensor.read(self.is_target[c], self.u_sensor[k - 1, i]))
+            msg = mavlink.MAVLink_coopsearch_scan_message(
+                v.session, v.seq, int(k * 1e6), k, x, y, int(v.lat * 1e7), int(v.lon * 1e7),
+                float(v.alt or 0.0), math.nan, int(b))
+            frame = msg.pack(v.encoder)
+            v.encoder.seq = (v.encoder.seq + 1) % 256
+            v.pending[v.seq] = (frame, now + RETRY_S)
+            v.seq += 1
+            self._to_ground(v, frame)
+            self.scans += 1
+            if k <= s.T_f and self.u_threat[k - 1, i] < self.world.threat[c]:
+                v.doomed = f"shot down over cell ({x}, {y})"
+                self.kills.append((k, i, v.doomed))
