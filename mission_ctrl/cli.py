@@ -4,6 +4,9 @@ Subcommands:
   experiment  Monte Carlo of the paper's strategies (direct runner), with figures
   run         one mission, in memory or over MAVLink, with its folder of results
   demo        the paper's search flown by 5 built-in fake autopilots over MAVLink
+  plan        an open-loop plan as mission files, with its expected coverage
+  upload      send a .plan or .waypoints mission to a vehicle, and check it reads back
+  download    fetch a vehicle's mission into a .plan or .waypoints file
   scenario    print a resolved scenario as TOML (a starting point for --scenario FILE)
 
 Bad input (a scenario that breaks a rule, a misspelt key, an unreadable file) ends with
@@ -14,12 +17,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+
+import numpy as np
 import time
 from pathlib import Path
 from typing import Sequence
 
 from . import scenario as sc
 from .link.base import LinkError
+from .link.flavours import FlavourError
 from .link.transport import EndpointError
 
 EXIT_USAGE = 2
@@ -220,6 +226,88 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plan(args: argparse.Namespace) -> int:
+    from sim_bridge.output import FORMATS, write_flown_paths
+    from sim_bridge.world import World
+
+    from .search.grid import make_grid
+    from .search.open_loop import plan_open_loop
+    from .search.seeding import tie_keys
+
+    s = _resolve(args, {"seed": args.seed, "T_f": args.steps})
+    sc.parse_strategy(args.strategy)
+    formats = [f.strip() for f in args.format.split(",") if f.strip()]
+    bad = [f for f in formats if f not in FORMATS]
+    if bad or not formats:
+        raise CliError(f"--format: unknown {', '.join(bad) or 'empty'} (known: {', '.join(FORMATS)})")
+    world = World.draw(s, s.seed, 0)  # the threats are known a priori; targets are not used
+    plan = plan_open_loop(make_grid(s.Lx, s.Ly), s.strategy_params(args.strategy), world.threat,
+                          s.N, s.T_f, tie_keys(s.seed, 0, s.T_f, s.N), s.p0)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "config.toml").write_text(s.to_toml(), encoding="utf-8")
+    files = write_flown_paths(args.out, s, [list(plan.cells[:, i]) for i in range(s.N)],
+                              np.zeros(s.Lx * s.Ly, dtype=bool), world.threats, args.autopilot,
+                              formats)
+    C = s.Lx * s.Ly
+    print(f"open-loop plan, {s.name}, {args.strategy}, seed {s.seed}: {s.N} vehicles x {s.T_f} steps")
+    print(f"  expected coverage: {plan.expected_coverage:.1f} of {C} cells "
+          f"({100 * plan.expected_coverage / C:.1f}%) scanned at least once")
+    print(f"  expected residual uncertainty U({s.T_f}): {plan.expected_uncertainty:.4f}")
+    print(f"  expected survivors: {plan.expected_survivors:.2f} of {s.N}")
+    print(f"wrote {len(files)} files to {args.out}/")
+    return 0
+
+
+def _vehicle_link(args: argparse.Namespace):
+    from .link import GroundLink
+
+    link = GroundLink([args.connect], team=[args.sysid])
+    try:
+        link.wait_heartbeats(args.timeout)
+    except LinkError:
+        link.close()
+        raise
+    return link
+
+
+def cmd_upload(args: argparse.Namespace) -> int:
+    from .plans import PlanFormatError, read_mission_file
+    from .plans.transfer import differences, download, upload
+
+    try:
+        plan = read_mission_file(args.file)
+    except PlanFormatError as e:
+        raise CliError(str(e)) from None
+    except OSError as e:
+        raise CliError(f"{args.file}: {e.strerror or e}") from None
+    with _vehicle_link(args) as link:
+        sent = upload(link, args.sysid, plan, fence=args.fence)
+        print(f"vehicle {args.sysid}: {len(sent)} items accepted")
+        with_home = link.vehicles[args.sysid].flavour.item0_is_home
+        back = download(link, args.sysid).vehicle_items(with_home)
+        diff = differences(sent, back, with_home)
+    if diff:
+        print(f"coopsearch: error: vehicle {args.sysid} holds a different mission: {diff[0]}",
+              file=sys.stderr)
+        return 1
+    print(f"vehicle {args.sysid}: read back the same {len(back)} items")
+    return 0
+
+
+def cmd_download(args: argparse.Namespace) -> int:
+    from .plans import write_plan, write_waypoints
+    from .plans.transfer import download
+
+    suffix = args.out.suffix.lower()
+    if suffix not in (".plan", ".waypoints", ".txt"):
+        raise CliError(f"--out {args.out}: expected a .plan or .waypoints file")
+    with _vehicle_link(args) as link:
+        plan = download(link, args.sysid)
+    (write_plan if suffix == ".plan" else write_waypoints)(plan, args.out)
+    print(f"vehicle {args.sysid}: {len(plan.items)} items written to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="coopsearch",
@@ -279,6 +367,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_demo, strategy="cooperative", transport="mavlink")
 
     p = sub.add_parser(
+        "plan", help="plan the search in advance, for vehicles that fly without a link",
+        description="The planner run with no sensing (exploration and threat avoidance from "
+        "the prior maps): each vehicle gets a mission (takeoff, its cells, RTL) as .plan, "
+        ".waypoints and GeoJSON; prints the plan's expected coverage and residual uncertainty.",
+    )
+    _add_scenario_args(p)
+    p.add_argument("--seed", type=int, help="seed of the threats' placement (and tie-breaks)")
+    p.add_argument("--steps", type=int, help="mission length T_f in steps")
+    p.add_argument("--strategy", default="cooperative")
+    p.add_argument("--format", default="plan,waypoints,geojson",
+                   help="comma-separated: plan, waypoints, geojson (default: all)")
+    p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="firmware the .plan files are written for")
+    p.add_argument("--out", type=Path, required=True)
+    p.set_defaults(func=cmd_plan)
+
+    for name, helptext in (("upload", "send a mission file to a vehicle and read it back"),
+                           ("download", "fetch a vehicle's mission into a file")):
+        p = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:]
+                           + " over the MAVLink mission protocol (the spec's timeouts and retries).")
+        p.add_argument("--connect", required=True, metavar="ENDPOINT",
+                       help="udpin:HOST:PORT (the vehicle sends there) or udpout:HOST:PORT")
+        p.add_argument("--sysid", type=int, required=True, help="the vehicle's system id")
+        p.add_argument("--timeout", type=_positive, default=10.0,
+                       help="seconds to wait for the vehicle's heartbeat")
+        if name == "upload":
+            p.add_argument("file", type=Path, help=".plan or .waypoints file")
+            p.add_argument("--fence", action="store_true",
+                           help="also upload the plan's geofence and rally points")
+            p.set_defaults(func=cmd_upload)
+        else:
+            p.add_argument("--out", type=Path, required=True, help=".plan or .waypoints file")
+            p.set_defaults(func=cmd_download)
+
+    p = sub.add_parser(
         "scenario", help="print the resolved scenario as TOML",
         description="Print a preset or file with --set overrides applied, as TOML.",
     )
@@ -292,7 +415,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (sc.ScenarioError, CliError, EndpointError) as e:
+    except (sc.ScenarioError, CliError, EndpointError, FlavourError) as e:
         print(f"coopsearch: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

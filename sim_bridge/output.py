@@ -172,6 +172,9 @@ def fmt_progress(t: int, T_f: int, m: dict[str, Any], extra: str = "") -> str:
 
 
 
+FORMATS = ("plan", "waypoints", "geojson")
+
+
 def write_flown_paths(
     out: Path,
     scenario: Scenario,
@@ -179,6 +182,7 @@ def write_flown_paths(
     confirmed: np.ndarray,
     threats: Sequence[int],
     autopilot: str = "ardupilot",
+    formats: Sequence[str] = FORMATS,
 ) -> list[Path]:
     """Each vehicle's flown path as a QGroundControl ``.plan`` and a ``QGC WPL 110``
     ``.waypoints`` mission (takeoff, the cells flown, RTL; fence: search area and threat
@@ -195,8 +199,12 @@ def write_flown_paths(
     for i, cells in enumerate(paths):
         plan = grid_search_plan(geo, [int(c) for c in cells], threats=threats, phi=scenario.phi,
                                 metric=scenario.attack_metric, firmware_type=firmware)
-        written.append(write_plan(plan, Path(out) / f"vehicle-{i + 1}.plan"))
-        written.append(write_waypoints(plan, Path(out) / f"vehicle-{i + 1}.waypoints"))
+        if "plan" in formats:
+            written.append(write_plan(plan, Path(out) / f"vehicle-{i + 1}.plan"))
+        if "waypoints" in formats:
+            written.append(write_waypoints(plan, Path(out) / f"vehicle-{i + 1}.waypoints"))
+    if "geojson" not in formats:
+        return written
     features = search_features(
         geo, [[int(c) for c in cells] for cells in paths],
         confirmed=[int(c) for c in np.flatnonzero(confirmed)], threats=threats,

@@ -118,3 +118,42 @@ def test_mavproxy_loads_lists_waypoints_changes_mode_and_arms(tmp_path):
     finally:
         _end_group(proc)
         swarm.stop()
+
+
+@pytest.mark.slow
+def test_mavproxy_loads_a_mission_written_by_coopsearch_plan(tmp_path):
+    """`coopsearch plan` -> .waypoints -> MAVProxy `wp load` -> the vehicle holds it."""
+    from mission_ctrl.plans import read_waypoints
+
+    out = tmp_path / "plan"
+    r = subprocess.run([sys.executable, "-m", "mission_ctrl.cli", "plan", "--seed", "3",
+                        "--set", "T_f=20", "--format", "waypoints", "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    wp = out / "vehicle-2.waypoints"
+    items = read_waypoints(wp).items
+    port = free_udp_port()
+    swarm = Swarm(lockstep=False, speedup=1.0)
+    v = swarm.add(VehicleConfig(sysid=1, autopilot="ardupilot", endpoint=f"udpout:127.0.0.1:{port}"))
+    swarm.start()
+    proc = subprocess.Popen(
+        _mavproxy_cmd() + [f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
+                           f"--default-modules={MODULES}"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True, cwd=tmp_path)
+    reader = _Reader(proc.stdout)
+    reader.start()
+    try:
+        reader.expect("Detected vehicle 1:1", 30)
+        proc.stdin.write(f"wp load {wp}\n")
+        proc.stdin.flush()
+        reader.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 30)
+        held = v.mission.plan(0)
+        assert len(held) == len(items) + 1  # plus home at 0
+        for it, h in zip(items, held[1:]):
+            assert h.command == it.command
+            if it.is_global:
+                assert abs(h.x / 1e7 - it.latitude) < 2e-7 and abs(h.y / 1e7 - it.longitude) < 2e-7
+    finally:
+        _end_group(proc)
+        swarm.stop()

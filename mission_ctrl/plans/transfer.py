@@ -1,0 +1,120 @@
+"""Plans to and from a vehicle over the mission protocol (``coopsearch upload/download``).
+
+A plan file's items become MISSION_ITEM_INT messages in the vehicle's numbering (home as
+item 0 for ArduPilot, not for PX4, from the vehicle's own heartbeat); an upload counts only
+when the vehicle acknowledged it and a download reads the same items back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any, Sequence
+
+from coopsearch_dialect import mavlink
+
+from ..link import GroundLink, LinkError
+from ..link.mission import DownloadTx, UploadTx
+from .model import MissionItem, Plan, from_int_frame, to_int_frame
+
+FENCE = mavlink.MAV_MISSION_TYPE_FENCE
+RALLY = mavlink.MAV_MISSION_TYPE_RALLY
+
+
+def to_wire(items: Sequence[MissionItem]) -> list[Any]:
+    """MISSION_ITEM_INT messages of the items (degE7, ``_INT`` frames)."""
+    return [
+        mavlink.MAVLink_mission_item_int_message(
+            0, 0, it.seq, to_int_frame(it.frame), it.command, it.current, it.autocontinue,
+            it.param1, it.param2, it.param3, it.param4, it.x_int(), it.y_int(), it.altitude,
+            it.mission_type,
+        )
+        for it in items
+    ]
+
+
+def from_wire(msgs: Sequence[Any]) -> list[MissionItem]:
+    """Items of MISSION_ITEM_INT messages, in the files' plain frames."""
+    out = []
+    for m in msgs:
+        frame = from_int_frame(m.frame)
+        probe = MissionItem(seq=m.seq, frame=frame, command=m.command)
+        lat, lon = (m.x / 1e7, m.y / 1e7) if probe.is_global else (float(m.x), float(m.y))
+        out.append(MissionItem(
+            seq=m.seq, frame=frame, command=m.command, current=m.current,
+            autocontinue=m.autocontinue, param1=m.param1, param2=m.param2, param3=m.param3,
+            param4=m.param4, latitude=lat, longitude=lon, altitude=m.z,
+            mission_type=getattr(m, "mission_type", 0),
+        ))
+    return out
+
+
+def vehicle_uses_home(link: GroundLink, sysid: int) -> bool:
+    f = link.vehicles[sysid].flavour
+    if f is None:
+        raise LinkError(f"vehicle {sysid}: no heartbeat")
+    return f.item0_is_home
+
+
+def upload(link: GroundLink, sysid: int, plan: Plan, fence: bool = False,
+           timeout: float = 60.0) -> list[MissionItem]:
+    """Write the plan's mission (and, with ``fence``, its geofence and rally points)."""
+    with_home = vehicle_uses_home(link, sysid)
+    items = plan.vehicle_items(with_home)
+    link.run_one(UploadTx(sysid, to_wire(items)), timeout)
+    if fence:
+        link.run_one(UploadTx(sysid, to_wire(plan.fence_items()), FENCE), timeout)
+        link.run_one(UploadTx(sysid, to_wire(plan.rally_items()), RALLY), timeout)
+    return items
+
+
+def download(link: GroundLink, sysid: int, timeout: float = 60.0, **plan_kwargs) -> Plan:
+    """Read the vehicle's mission back as a plan."""
+    with_home = vehicle_uses_home(link, sysid)
+    items = from_wire(link.run_one(DownloadTx(sysid), timeout))
+    v = link.vehicles[sysid]
+    if v.vehicle_type is not None:
+        plan_kwargs.setdefault("vehicle_type", v.vehicle_type)
+    if v.autopilot is not None:
+        plan_kwargs.setdefault("firmware_type", v.autopilot)
+    if not with_home and "home" not in plan_kwargs:
+        plan_kwargs["home"] = _home(link, sysid, items)
+    return Plan.from_vehicle_items(items, with_home=with_home, **plan_kwargs)
+
+
+def _home(link: GroundLink, sysid: int, items: Sequence[MissionItem]):
+    """The vehicle's home (HOME_POSITION, asked for if need be), else the first position."""
+    from ..link.command import CommandTx
+    from .model import GeoPoint
+
+    v = link.vehicles[sysid]
+    if v.home is None:
+        link.run([CommandTx(sysid, mavlink.MAV_CMD_REQUEST_MESSAGE,
+                            [float(mavlink.MAVLINK_MSG_ID_HOME_POSITION)], timeout=0.5, retries=3)], 3.0)
+        try:
+            link.wait_for(lambda: v.home is not None, 1.0, "HOME_POSITION")
+        except LinkError:
+            pass
+    if v.home is not None:
+        return GeoPoint(*v.home)
+    first = next((it for it in items if it.is_global), None)
+    return GeoPoint(first.latitude, first.longitude, 0.0) if first else GeoPoint(0.0, 0.0, 0.0)
+
+
+def differences(sent: Sequence[MissionItem], got: Sequence[MissionItem],
+                with_home: bool = False) -> list[str]:
+    """What differs between the items sent and those read back (empty: the same).
+
+    Unused parameters a vehicle does not keep (NaN sent, 0 back, as ArduPilot does), the
+    ``current`` flag and, where item 0 is home, item 0 (ArduPilot writes its own home
+    there) do not count.
+    """
+    if len(sent) != len(got):
+        return [f"{len(sent)} items sent, {len(got)} read back"]
+    out = []
+    skip = 1 if with_home else 0
+    for a, b in list(zip(sent, got))[skip:]:
+        a2 = replace(a, **{f"param{k}": getattr(b, f"param{k}") for k in range(1, 5)
+                           if getattr(a, f"param{k}") != getattr(a, f"param{k}")})  # NaN
+        if not a2.matches(b, ignore_current=True, deg_tol=2e-7):
+            out.append(f"item {a.seq}: sent {a}, read back {b}")
+    return out
