@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from .model import LatLon, PlanFormatError, position_problem
-from .qgc_plan import read_text, write_text_atomic
+from .qgc_plan import loads_json, read_text, write_text_atomic
 
 GEOMETRIES = ("Point", "LineString", "Polygon")
 
@@ -162,15 +162,7 @@ def features_from_json(obj: Any, source: str = "<geojson>") -> list[Feature]:
 
 
 def loads_geojson(text: str, source: str = "<geojson>") -> list[Feature]:
-    def no_constants(name: str) -> None:
-        raise ValueError(f"{name} is not valid JSON")
-    try:
-        obj = json.loads(text, parse_constant=no_constants)
-    except json.JSONDecodeError as e:
-        raise PlanFormatError(source, f"line {e.lineno} column {e.colno}", f"invalid JSON: {e.msg}") from None
-    except ValueError as e:
-        raise PlanFormatError(source, "", f"invalid JSON: {e}") from None
-    return features_from_json(obj, source)
+    return features_from_json(loads_json(text, source), source)
 
 
 def read_geojson(path: str | os.PathLike) -> list[Feature]:

@@ -307,17 +307,21 @@ def _read_item(r: _Reader, v: Any, i: int) -> MissionItem:
     return item
 
 
-def loads_plan(text: str, source: str = "<plan>") -> Plan:
-    """A Plan from the text of a ``.plan`` file; raises PlanFormatError naming ``source``."""
+def loads_json(text: str, source: str) -> Any:
+    """Strict JSON (NaN and Infinity refused); PlanFormatError naming ``source`` and the place."""
     def no_constants(name: str) -> None:
         raise ValueError(f"{name} is not valid JSON")
     try:
-        obj = json.loads(text, parse_constant=no_constants)
+        return json.loads(text, parse_constant=no_constants)
     except json.JSONDecodeError as e:
         raise PlanFormatError(source, f"line {e.lineno} column {e.colno}", f"invalid JSON: {e.msg}") from None
     except ValueError as e:
         raise PlanFormatError(source, "", f"invalid JSON: {e}") from None
-    return plan_from_json(obj, source)
+
+
+def loads_plan(text: str, source: str = "<plan>") -> Plan:
+    """A Plan from the text of a ``.plan`` file; raises PlanFormatError naming ``source``."""
+    return plan_from_json(loads_json(text, source), source)
 
 
 def read_text(path: str | os.PathLike) -> str:

@@ -75,6 +75,18 @@ def _end_group(proc: subprocess.Popen) -> None:
         pass
 
 
+def _start_mavproxy(port: int, tmp_path) -> tuple[subprocess.Popen, _Reader]:
+    """MAVProxy on udpin:127.0.0.1:PORT, in its own session, with a line reader."""
+    proc = subprocess.Popen(
+        _mavproxy_cmd() + [f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
+                           f"--default-modules={MODULES}"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True, cwd=tmp_path)
+    reader = _Reader(proc.stdout)
+    reader.start()
+    return proc, reader
+
+
 @pytest.mark.slow
 def test_mavproxy_loads_lists_waypoints_changes_mode_and_arms(tmp_path):
     port = free_udp_port()
@@ -89,13 +101,7 @@ def test_mavproxy_loads_lists_waypoints_changes_mode_and_arms(tmp_path):
                   f"2\t0\t3\t16\t0\t0\t0\t0\t{lat + 0.0005:.7f}\t{lon:.7f}\t10.000000\t1\n"
                   f"3\t0\t3\t16\t0\t0\t0\t0\t{lat + 0.0005:.7f}\t{lon + 0.0005:.7f}\t10.000000\t1\n")
     swarm.start()
-    proc = subprocess.Popen(
-        _mavproxy_cmd() + [f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
-                           f"--default-modules={MODULES}"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        start_new_session=True, cwd=tmp_path)
-    reader = _Reader(proc.stdout)
-    reader.start()
+    proc, reader = _start_mavproxy(port, tmp_path)
 
     def say(cmd: str) -> None:
         proc.stdin.write(cmd + "\n")
@@ -136,13 +142,7 @@ def test_mavproxy_loads_a_mission_written_by_coopsearch_plan(tmp_path):
     swarm = Swarm(lockstep=False, speedup=1.0)
     v = swarm.add(VehicleConfig(sysid=1, autopilot="ardupilot", endpoint=f"udpout:127.0.0.1:{port}"))
     swarm.start()
-    proc = subprocess.Popen(
-        _mavproxy_cmd() + [f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
-                           f"--default-modules={MODULES}"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        start_new_session=True, cwd=tmp_path)
-    reader = _Reader(proc.stdout)
-    reader.start()
+    proc, reader = _start_mavproxy(port, tmp_path)
     try:
         reader.expect("Detected vehicle 1:1", 30)
         proc.stdin.write(f"wp load {wp}\n")
