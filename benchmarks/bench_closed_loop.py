@@ -8,7 +8,8 @@
    ``run.csv`` are checked to be identical.
 2. Free-running: for 5 and for 50 vehicles, the highest speedup among those tried at which
    a run of ``--free-steps`` steps made no late decision (a vehicle reached its waypoint
-   before its next decision was ready).
+   before its next decision was ready) and the clock really ran at that speed (the
+   simulated time per wall second during the search, at least 90% of the asked speedup).
 """
 
 from __future__ import annotations
@@ -55,7 +56,8 @@ def main() -> int:
     print(f"direct run, same seed: median {dm:.3f} s; ratio lockstep / direct = {lm / dm:.0f}x; "
           f"run.csv identical: {same}")
 
-    print(f"\nfree-running, {args.free_steps} steps per run (late decisions, wall time):")
+    print(f"\nfree-running, {args.free_steps} steps per run "
+          f"(late decisions / speedup reached during the search):")
     print(f"{'vehicles':>8} " + " ".join(f"{x:>9}x" for x in SPEEDUPS))
     best = {}
     for N, sets in ((5, []), (50, ["Lx=50", "Ly=20", "targets=50", "M=10"])):
@@ -68,12 +70,11 @@ def main() -> int:
             try:
                 res = run_mavlink(sf, "cooperative", 0, out, LoopOptions(lockstep=False, speedup=sp,
                                                                       step_timeout=10.0))
-                late, err = res["late_decisions"], res["error"]
+                late, err, eff = res["late_decisions"], res["error"], res["effective_speedup"]
             except Exception as e:  # a run that breaks down at this speed
-                late, err = None, str(e)
-            wall = time.perf_counter() - t0
-            ok = err is None and late == 0
-            cells.append(f"{'-' if late is None else late:>4}/{wall:4.0f}s")
+                late, err, eff = None, str(e), None
+            ok = err is None and late == 0 and eff is not None and eff >= 0.9 * sp
+            cells.append(f"{'-' if late is None else late:>3}/{(eff or 0):5.0f}x")
             if ok:
                 best[N] = sp
             else:

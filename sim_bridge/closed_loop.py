@@ -256,6 +256,14 @@ class FreeWorld:
         self.last_target: list = [None] * N
         self.doom: dict[int, str] = {}  # vehicle -> reason, once its last scan is acked
         self.speedup: float | None = None  # the run's speedup, restored once all are airborne
+        self.first_scan: tuple[float, float] | None = None  # (sim, wall) time
+        self.last_scan: tuple[float, float] | None = None
+
+    def effective_speedup(self) -> float | None:
+        """Simulated seconds per wall second between the first and the last scan."""
+        if not self.first_scan or not self.last_scan or self.last_scan[1] <= self.first_scan[1]:
+            return None
+        return (self.last_scan[0] - self.first_scan[0]) / (self.last_scan[1] - self.first_scan[1])
 
     def _arrived(self, v: Vehicle) -> bool:
         tgt = v.navigator.guided
@@ -289,6 +297,9 @@ class FreeWorld:
             v.sensor.report(x, y, int(b), step=k)
             self.state.scans += 1
             self.state.step = max(self.state.step, k)
+            mark = (swarm.sim_time, time.monotonic())
+            self.first_scan = self.first_scan or mark
+            self.last_scan = mark
             if k <= s.T_f and self.u_threat[k - 1, i] < self.world.threat[c]:
                 self.doom[i] = f"shot down over cell ({x}, {y})"
                 self.state.kills.append((k, i, f"cell ({x}, {y})"))
@@ -442,6 +453,7 @@ def run_mavlink(
             "elapsed_s": time.perf_counter() - t0,
             "error": error or (None if bridge is not None else lw.state.error),
             "late_decisions": ctl.late,
+            "effective_speedup": lw.effective_speedup() if isinstance(lw, FreeWorld) else None,
             "link": {"received": c.received, "bad_data": c.bad_data,
                      "unknown_system": c.unknown_system, "sent": c.sent},
             "faults": {"loss": opts.loss, "latency_ms": opts.latency_ms},
