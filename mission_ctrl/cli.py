@@ -4,6 +4,7 @@ Subcommands:
   experiment  Monte Carlo of the paper's strategies (direct runner), with figures
   run         one mission, in memory or over MAVLink, with its folder of results
   demo        the paper's search flown by 5 built-in fake autopilots over MAVLink
+  sweep       the experiment over a grid of parameter values (local cores or Dask)
   plan        an open-loop plan as mission files, with its expected coverage
   upload      send a .plan or .waypoints mission to a vehicle, and check it reads back
   download    fetch a vehicle's mission into a .plan or .waypoints file
@@ -226,6 +227,37 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from sim_bridge import sweep as sw
+
+    strategies = args.strategies.split(",") if args.strategies else None
+    s = _resolve(args, {"runs": args.runs, "seed": args.seed, "strategies": strategies})
+    vary = sw.parse_vary(args.vary)
+    if args.scheduler:
+        ex = sw.Executor("dask", args.workers, args.scheduler)
+    else:
+        ex = sw.Executor("serial" if args.workers == 1 else "pool", args.workers)
+    tasks = sw.plan_tasks(s, vary)
+    n_set = len(sw.settings(vary))
+    print(f"sweep: {n_set} settings x {len(s.strategies)} strategies x {s.runs} runs "
+          f"({len(tasks)} tasks) into {args.out}/")
+    bar = _progress_bar(len(tasks), args.quiet, "sweep")
+    bar.unit = "task"
+
+    def on_task(done: int, total: int) -> None:
+        bar.n = done
+        bar.refresh()
+
+    t0 = time.perf_counter()
+    try:
+        path = sw.run_sweep(s, vary, args.out, ex, on_task=on_task)
+    finally:
+        bar.close()
+    sw.plot_sweep(path, args.out / "sweep.png")
+    print(f"{time.perf_counter() - t0:.1f} s; wrote {path} and {args.out / 'sweep.png'}")
+    return 0
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     from sim_bridge.output import FORMATS, write_flown_paths
     from sim_bridge.world import World
@@ -365,6 +397,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_demo, strategy="cooperative", transport="mavlink")
+
+    p = sub.add_parser(
+        "sweep", help="run the experiment over a grid of parameter values",
+        description="The Cartesian product of --vary values, each setting on the same paired "
+        "runs, in parallel on all local cores (or a Dask cluster). Writes a tidy sweep.csv "
+        "(one row per setting, strategy and run) and sweep.png; started again on the same "
+        "folder it resumes, skipping finished work.",
+    )
+    _add_scenario_args(p)
+    p.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
+                   help="values of one scenario key (repeatable), e.g. --vary w_c=0,0.5,1")
+    p.add_argument("--runs", type=int)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--strategies", metavar="LIST")
+    p.add_argument("--workers", type=int, help="worker processes (default: all cores; 1: none)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a Dask scheduler (tcp://HOST:PORT), or 'local' for a LocalCluster")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser(
         "plan", help="plan the search in advance, for vehicles that fly without a link",

@@ -1,0 +1,216 @@
+"""Parameter sweeps: the Cartesian product of variations, each on the same paired runs.
+
+Work is cut into tasks of (setting, strategy, block of runs). Every run is seeded by its
+own (seed, run index), so a task's result does not depend on which worker computed it or
+with what: the sweep's ``sweep.csv`` is the same on one core, on a local process pool or
+on a Dask cluster. Each finished task is saved at once under ``parts/``; a sweep started
+again in the same folder skips what is there.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from mission_ctrl.scenario import Scenario, ScenarioError, _coerce, _check_key, _parse_value, from_dict
+
+from .direct import METRICS, run_batch
+
+BLOCK = 50  # runs per task
+SWEEP_COLUMNS_TAIL = ("strategy", "run", "found", "true", "false", "uncertainty", "alive")
+
+
+def parse_vary(specs: Sequence[str]) -> list[tuple[str, list]]:
+    """``["w_c=0,0.5,1", "T=2,3"]`` -> ``[("w_c", [0.0, 0.5, 1.0]), ("T", [2, 3])]``."""
+    out: list[tuple[str, list]] = []
+    for spec in specs:
+        key, eq, values = spec.partition("=")
+        key = key.strip()
+        if not eq or not key or not values.strip():
+            raise ScenarioError(f"--vary {spec!r}: expected key=v1,v2,...")
+        _check_key(key)
+        if key in ("runs", "seed", "strategies"):
+            raise ScenarioError(f"--vary {key}: not a parameter of the search")
+        if any(k == key for k, _ in out):
+            raise ScenarioError(f"--vary {key}: given twice")
+        vals = [_coerce(key, _parse_value(v.strip())) for v in values.split(",") if v.strip()]
+        out.append((key, vals))
+    return out
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One point of the product: the varied keys and their values."""
+
+    values: tuple[tuple[str, object], ...]
+
+    @property
+    def label(self) -> str:
+        return ",".join(f"{k}={v}" for k, v in self.values) or "base"
+
+
+def settings(vary: Sequence[tuple[str, list]]) -> list[Setting]:
+    keys = [k for k, _ in vary]
+    return [Setting(tuple(zip(keys, combo))) for combo in itertools.product(*(v for _, v in vary))]
+
+
+@dataclass(frozen=True)
+class Task:
+    setting: Setting
+    strategy: str
+    runs: tuple[int, int]  # [lo, hi)
+
+    def key(self, base: Scenario) -> str:
+        doc = json.dumps([base.to_dict(), list(self.setting.values), self.strategy, self.runs],
+                         sort_keys=True, default=str)
+        return hashlib.sha256(doc.encode()).hexdigest()[:20]
+
+
+def run_task(base: Scenario, task: Task) -> list[list]:
+    """Final metrics of the task's runs: one row per run (picklable, for any worker)."""
+    s = from_dict(dict(task.setting.values), base)
+    m = run_batch(s, task.strategy, range(*task.runs))
+    f = m.final()
+    return [[int(r)] + [float(f[k][i]) for k in METRICS] for i, r in enumerate(m.runs)]
+
+
+def plan_tasks(base: Scenario, vary: Sequence[tuple[str, list]], block: int = BLOCK) -> list[Task]:
+    sets = settings(vary)
+    for st in sets:  # refuse a bad combination before anything runs
+        from_dict(dict(st.values), base)
+    return [Task(st, strat, (lo, min(lo + block, base.runs)))
+            for st in sets for strat in base.strategies for lo in range(0, base.runs, block)]
+
+
+def _save_part(path: Path, rows: list[list]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(rows), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+class Executor:
+    """Where tasks run: ``serial``, a local process pool, or a Dask scheduler."""
+
+    def __init__(self, kind: str = "pool", workers: int | None = None,
+                 scheduler: str | None = None) -> None:
+        self.kind, self.workers, self.scheduler = kind, workers, scheduler
+
+    def map(self, fn: Callable, base: Scenario, tasks: Sequence[Task]) -> Iterable[tuple[Task, list]]:
+        if self.kind == "serial" or not tasks:
+            for t in tasks:
+                yield t, fn(base, t)
+        elif self.kind == "pool":
+            with ProcessPoolExecutor(max_workers=self.workers or os.cpu_count() or 1) as ex:
+                futures = {ex.submit(fn, base, t): t for t in tasks}
+                for fut in as_completed(futures):
+                    yield futures[fut], fut.result()
+        else:
+            yield from self._dask(fn, base, tasks)
+
+    def _dask(self, fn, base, tasks):
+        try:
+            from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+        except ImportError:
+            raise ScenarioError("--scheduler: needs dask.distributed (pip install 'coopsearch[dask]')") from None
+        cluster = None
+        if self.scheduler == "local":
+            cluster = LocalCluster(n_workers=self.workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True, dashboard_address=None)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(self.scheduler, timeout="10s")
+            except (OSError, TimeoutError) as e:
+                raise ScenarioError(f"--scheduler {self.scheduler}: cannot connect ({e})") from None
+        try:
+            futures = {client.submit(fn, base, t, pure=False): t for t in tasks}
+            for fut in dask_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def run_sweep(base: Scenario, vary: Sequence[tuple[str, list]], out: Path,
+              executor: Executor | None = None, block: int = BLOCK,
+              on_task: Callable[[int, int], None] | None = None) -> Path:
+    """Run (or finish) a sweep in ``out``; returns the path of ``sweep.csv``."""
+    out = Path(out)
+    parts = out / "parts"
+    parts.mkdir(parents=True, exist_ok=True)
+    (out / "config.toml").write_text(base.to_toml(), encoding="utf-8")
+    (out / "vary.json").write_text(json.dumps([[k, v] for k, v in vary]), encoding="utf-8")
+    tasks = plan_tasks(base, vary, block)
+    todo = [t for t in tasks if not (parts / f"{t.key(base)}.json").exists()]
+    done = len(tasks) - len(todo)
+    if on_task:
+        on_task(done, len(tasks))
+    for task, rows in (executor or Executor()).map(run_task, base, todo):
+        _save_part(parts / f"{task.key(base)}.json", rows)
+        done += 1
+        if on_task:
+            on_task(done, len(tasks))
+    return assemble(base, vary, out, tasks)
+
+
+def assemble(base: Scenario, vary: Sequence[tuple[str, list]], out: Path,
+             tasks: Sequence[Task]) -> Path:
+    """sweep.csv from the saved parts, in a fixed order (setting, strategy, run)."""
+    keys = [k for k, _ in vary]
+    path = out / "sweep.csv"
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["setting", *keys, *SWEEP_COLUMNS_TAIL])
+        for t in tasks:
+            rows = json.loads((out / "parts" / f"{t.key(base)}.json").read_text())
+            vals = [v for _, v in t.setting.values]
+            for run, *metrics in rows:
+                w.writerow([t.setting.label, *vals, t.strategy, run,
+                            *(f"{x:.10g}" for x in metrics)])
+    return path
+
+
+def plot_sweep(csv_path: Path, png: Path) -> None:
+    """sweep.png: final found and uncertainty per setting and strategy, 95% intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(csv_path) as f:
+        rows = list(csv.DictReader(f))
+    labels = list(dict.fromkeys(r["setting"] for r in rows))
+    strategies = list(dict.fromkeys(r["strategy"] for r in rows))
+    fig, axes = plt.subplots(1, 2, figsize=(max(8, 1.1 * len(labels) + 4), 4.8),
+                             constrained_layout=True)
+    width = 0.8 / max(len(strategies), 1)
+    for ax, metric, name in ((axes[0], "found", "targets found at T_f"),
+                             (axes[1], "uncertainty", "residual uncertainty U(T_f)")):
+        for j, strat in enumerate(strategies):
+            means, halves = [], []
+            for lab in labels:
+                v = np.array([float(r[metric]) for r in rows
+                              if r["setting"] == lab and r["strategy"] == strat])
+                means.append(v.mean())
+                halves.append(1.96 * v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else 0.0)
+            x = np.arange(len(labels)) + (j - (len(strategies) - 1) / 2) * width
+            ax.errorbar(x, means, yerr=halves, fmt="o", capsize=3, label=strat)
+        ax.set_xticks(np.arange(len(labels)))
+        ax.set_xticklabels(labels, rotation=30, ha="right", fontsize=8)
+        ax.set_title(name)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("sweep: mean over paired runs, bars = 95% confidence interval")
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
