@@ -66,7 +66,6 @@ def main() -> int:
         best[N] = None
         for sp in SPEEDUPS:
             out = tmp / f"free{N}-{sp}"
-            t0 = time.perf_counter()
             try:
                 res = run_mavlink(sf, "cooperative", 0, out, LoopOptions(lockstep=False, speedup=sp,
                                                                       step_timeout=10.0))

@@ -32,7 +32,6 @@ from .geo import GeoGrid
 from .link import GroundLink, LinkError
 from .link import action, telemetry
 from .link.command import CommandTx, result_name
-from .search.grid import N_ORIENT
 from .search.planner import decide
 from .search.session import SearchSession
 
@@ -175,8 +174,7 @@ def _near(link: GroundLink, sysid: int, geo: GeoGrid, cell: tuple[int, int], rad
 
 
 def goto_cells(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
-               cells: Sequence[tuple[int, int]], cfg: ControlConfig | None = None,
-               wait: bool = True) -> list[CommandTx]:
+               cells: Sequence[tuple[int, int]], cfg: ControlConfig | None = None) -> list[CommandTx]:
     """DO_REPOSITION every vehicle to the centre of its cell at flight altitude."""
     cfg = cfg or ControlConfig()
     txs = []
@@ -185,8 +183,7 @@ def goto_cells(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
         txs.append(link.start(action.reposition(s, float(lat), float(lon), geo.altitude,
                                                 timeout=cfg.command_timeout,
                                                 retries=cfg.command_retries)))
-    if wait:
-        link.run(txs, 20.0)
+    link.run(txs, 20.0)
     return txs
 
 
@@ -288,9 +285,7 @@ class SearchController:
         # deaths of the last step: a survivor reports one more scan (the world stops
         # shooting after T_f), a shot-down vehicle does not
         lost = self._wait_step(self.T_f + 1)
-        killed = np.zeros_like(ses.fleet.alive)
-        killed[0, lost] = True
-        ses.fleet.alive &= ~killed
+        self._kill(lost)
         if on_step:
             on_step(self.T_f, ses, StepReport(self.T_f, int(self._alive().sum()), self.late,
                                               [self.sysids[i] for i in lost]))

@@ -305,21 +305,6 @@ class FreeWorld:
                 self.state.kills.append((k, i, f"cell ({x}, {y})"))
 
 
-def _free_ports(n: int) -> list[int]:
-    import socket
-
-    socks = []
-    try:
-        for _ in range(n):
-            sk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sk.bind(("127.0.0.1", 0))
-            socks.append(sk)
-        return [sk.getsockname()[1] for sk in socks]
-    finally:
-        for sk in socks:
-            sk.close()
-
-
 def run_mavlink(
     scenario: Scenario,
     strategy: str,
@@ -367,7 +352,7 @@ def run_mavlink(
         lw = bridge
     else:
         sysids = list(range(1, N + 1))
-    link = GroundLink([f"udpin:127.0.0.1:0" for _ in range(N)], team=sysids, forward=opts.gcs)
+    link = GroundLink(["udpin:127.0.0.1:0" for _ in range(N)], team=sysids, forward=opts.gcs)
     ports = [ep.local_port for ep in link.transport.endpoints]
     if opts.on_ports:
         opts.on_ports(ports)

@@ -100,7 +100,6 @@ def plot_map(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
 
     Lx, Ly = grid.Lx, grid.Ly
     fig, ax = plt.subplots(figsize=(8.5, 8.5 * Ly / Lx + 1.2), constrained_layout=True)

@@ -11,8 +11,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 from mission_ctrl.scenario import Scenario
 
 from .direct import DirectRun
