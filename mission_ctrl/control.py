@@ -323,9 +323,10 @@ class SearchController:
 
         def decide_for(i: int) -> None:
             k = step[i]
-            keys = self.keys[min(k, T_f - 1)][None]
-            d = decide(grid, ses.params, ses.maps, ses.fleet.committed, ses.fleet.alive, k, keys)
-            ready[i] = (int(d[0, i]), clock())
+            keys = self.keys[min(k, T_f - 1)][None, [i]]
+            d = decide(grid, ses.params, ses.maps, ses.fleet.committed, ses.fleet.alive, k, keys,
+                       who=np.array([i]))
+            ready[i] = (int(d[0, 0]), clock())
 
         for i in range(N):
             decide_for(i)

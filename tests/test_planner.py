@@ -155,3 +155,17 @@ def test_decide_matches_the_reference_decisions(kind):
                 maps.threat[r], committed[r], alive[r], 10, keys[r],
             )
             assert np.array_equal(fast[r], ref)
+
+
+def test_deciding_for_some_vehicles_gives_their_rows_of_the_whole_decision():
+    rng = np.random.default_rng(21)
+    params = PlannerParams(T=3)
+    g, maps, committed, alive = random_situation(rng, 20, 20, R=4, N=6)
+    keys = rng.random((4, 6, 3))
+    full = decide(g, params, maps, committed, alive, 5, keys)
+    who = np.array([4, 1])
+    part = decide(g, params, maps, committed, alive, 5, keys[:, who], who=who)
+    assert np.array_equal(part, full[:, who])
+    v_full = decision_values(g, params, maps, committed, alive, 5)
+    v_part = decision_values(g, params, maps, committed, alive, 5, who)
+    np.testing.assert_array_equal(v_part, v_full[:, who])

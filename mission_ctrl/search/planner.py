@@ -100,8 +100,10 @@ def decision_values(
     committed: np.ndarray,
     alive: np.ndarray,
     t: int,
+    who: np.ndarray | None = None,
 ) -> np.ndarray:
-    """phi(x, y, t+1) of eq. 25 for the three candidate moves, ``(R, N, 3)``.
+    """phi(x, y, t+1) of eq. 25 for the three candidate moves, ``(R, n, 3)``, of the
+    vehicles ``who`` (default: all N; the others still exert their rivaling force).
 
     Impossible moves are ``-inf``. Computed by a backward recursion over the look-ahead
     tree, ``V_m = g(c_m) + (1 - k(c_m)) max V_{m+1}``, with
@@ -110,7 +112,9 @@ def decision_values(
     time-t values) maximised over the paths of eq. 25. For T = 1 it is eq. 14.
     """
     P, zeta = maps.target_probability, maps.confirmed
-    R, N = committed.shape
+    R = committed.shape[0]
+    mine = committed if who is None else committed[:, who]
+    N = mine.shape[1]
     C = grid.n_cells
     p = params
     # per-cell rewards at time t, with a sentinel column for impossible nodes
@@ -123,13 +127,14 @@ def decision_values(
     live = alive.sum(axis=1)
     terminal = p.w_t * (p.pi_v + n_bar(P, zeta, live, t + p.T, p.T_f) * p.pi_t)  # eq. 23
 
-    levels = look_ahead_tree(grid, committed, p.T)
+    levels = look_ahead_tree(grid, mine, p.T)
     sizes = [lv.shape[-1] for lv in levels]
     cells = grid.cell_of[np.concatenate(levels, axis=-1)]  # (R, N, Q)
     rr = np.arange(R)[:, None, None]
     g = base[rr, cells]
     if p.w_c != 0.0:
-        g -= p.w_c * rivaling_force(grid.reach_steps(), committed, alive, cells, p.force_offset)
+        g -= p.w_c * rivaling_force(grid.reach_steps(), committed, alive, cells, p.force_offset,
+                                    who)
     s = survive[rr, cells]
     bounds = np.cumsum([0] + sizes)
     lo, hi = bounds[-2], bounds[-1]
@@ -156,14 +161,18 @@ def decide(
     alive: np.ndarray,
     t: int,
     keys: np.ndarray,
+    who: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Next committed state of every vehicle, ``(R, N)``; dead vehicles keep theirs."""
-    candidates = grid.succ[committed]  # (R, N, 3)
+    """Next committed state of every vehicle (or of the vehicles ``who``), ``(R, n)``;
+    dead vehicles keep theirs. ``keys`` are ``(R, n, 3)``."""
+    mine = committed if who is None else committed[:, who]
+    mine_alive = alive if who is None else alive[:, who]
+    candidates = grid.succ[mine]  # (R, n, 3)
     if params.kind == "random":
         move = np.where(candidates != grid.sentinel, keys, -1.0).argmax(axis=-1)
     elif params.kind == "lookahead":
-        move = choose(decision_values(grid, params, maps, committed, alive, t), keys)
+        move = choose(decision_values(grid, params, maps, committed, alive, t, who), keys)
     else:
         raise ValueError(f"unknown decision kind {params.kind!r}")
     nxt = np.take_along_axis(candidates, move[..., None], axis=-1)[..., 0]
-    return np.where(alive, nxt, committed)
+    return np.where(mine_alive, nxt, mine)

@@ -49,17 +49,20 @@ def rivaling_force(
     alive: np.ndarray,
     cells: np.ndarray,
     offset: float = 1.0,
+    who: np.ndarray | None = None,
 ) -> np.ndarray:
     """F_i at ``cells``, eqs. 26-27: ``sum over live j != i of 1 / (l_j + offset)``.
 
     ``reach[s, c]`` are the least moves l from state s to cell c (see
     :meth:`Grid.reach_steps`); ``others`` ``(R, N)`` the committed next states of all
-    vehicles, ``alive`` ``(R, N)``; ``cells`` ``(R, N, Q)`` the cells vehicle i asks
-    about. Returns ``(R, N, Q)``. Unreachable cells and dead vehicles exert no force.
+    vehicles, ``alive`` ``(R, N)``; ``cells`` ``(R, n, Q)`` the cells that vehicles
+    ``who`` (default: all N, in order) ask about. Returns ``(R, n, Q)``. Unreachable cells
+    and dead vehicles exert no force.
     """
     R, N = others.shape
-    # l[r, j, i, q] = steps of vehicle j to the q-th cell of vehicle i
+    who = np.arange(N) if who is None else np.asarray(who)
+    # l[r, j, i, q] = steps of vehicle j to the q-th cell of vehicle who[i]
     l = reach[others[:, :, None, None], cells[:, None, :, :]]
     f = np.where(l == UNREACHABLE, 0.0, 1.0 / (l + offset))
-    mask = alive[:, :, None] & ~np.eye(N, dtype=bool)[None]  # (R, j, i)
+    mask = alive[:, :, None] & (np.arange(N)[:, None] != who[None, :])[None]  # (R, j, i)
     return (f * mask[..., None]).sum(axis=1)
