@@ -56,6 +56,7 @@ class ControlConfig:
     alt_tolerance: float = 1.5
     strict: bool = True  # lockstep: decide with exact knowledge of deaths
     stream_scale: float = 1.0  # telemetry rates times this (rates are in the vehicle's time)
+    slow_search_telemetry: bool = True  # positions at 1 Hz once the search runs
     command_timeout: float = 0.3  # s before a command without ack is sent again
     command_retries: int = 20
 
@@ -274,6 +275,11 @@ class SearchController:
     def run(self, on_step: Callable[[int, SearchSession, StepReport], None] | None = None) -> None:
         """Fly T_f steps; ``on_step(t, session, report)`` after the deaths of step t are known."""
         ses = self.session
+        if self.cfg.slow_search_telemetry:  # positions mattered only to get started
+            rates = {m: hz * self.cfg.stream_scale for m, hz in telemetry.SEARCH_STREAMS.items()}
+            self.link.run([tx for s in self.sysids for tx in telemetry.request_streams(
+                s, rates, timeout=self.cfg.command_timeout, retries=self.cfg.command_retries)],
+                20.0)
         if on_step:
             on_step(0, ses, StepReport(0, int(self._alive().sum()), 0))
         if not self.cfg.strict:

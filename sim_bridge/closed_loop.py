@@ -383,7 +383,9 @@ def run_mavlink(
     # telemetry rates are in simulated time: scale them so that a fast clock does not
     # flood the ground (it needs positions only to see the vehicles reach their start)
     scale = 1.0 if lockstep or bridge else min(1.0, 10.0 / opts.speedup)
-    cfg = ControlConfig(strict=lockstep, step_timeout=opts.step_timeout, stream_scale=scale)
+    # an external world watches the vehicles' positions to make their scans: keep them fast
+    cfg = ControlConfig(strict=lockstep, step_timeout=opts.step_timeout, stream_scale=scale,
+                        slow_search_telemetry=bridge is None)
     ctl = SearchController(link, geo, session, sysids, keys, s.T_f, cfg)
     cells_flown: list[list[int]] = [[int(grid.cell_of[starts[i]])] for i in range(N)]
     is_target = world.target_mask

@@ -20,6 +20,16 @@ STREAMS = {
 }
 
 
+# during the search the ground needs no fast telemetry: scans carry the cells
+SEARCH_STREAMS = {
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 1.0,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.5,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 0.5,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 0.5,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.1,
+}
+
+
 def set_message_interval(sysid: int, msg_id: int, hz: float, **kw) -> CommandTx:
     interval = -1.0 if hz <= 0 else 1e6 / hz
     return CommandTx(sysid, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, [float(msg_id), interval], **kw)
