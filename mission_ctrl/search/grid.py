@@ -92,6 +92,10 @@ class Grid:
                 return m
         raise GridError(f"state {self.decode(s)} has no viable successor")
 
+    def force_table(self, offset: float = 1.0) -> np.ndarray:
+        """``1 / (l[s, c] + offset)`` (eq. 26), 0 where unreachable; cached per grid size."""
+        return _force_table(self.Lx, self.Ly, float(offset))
+
     def reach_steps(self) -> np.ndarray:
         """``l[s, c]``: least moves from viable state ``s`` to be in cell ``c``.
 
@@ -147,6 +151,15 @@ def make_grid(Lx: int, Ly: int) -> Grid:
     for a in (succ, viable, cell_of):
         a.setflags(write=False)
     return Grid(Lx=Lx, Ly=Ly, succ=succ, viable=viable, cell_of=cell_of)
+
+
+@lru_cache(maxsize=4)
+def _force_table(Lx: int, Ly: int, offset: float) -> np.ndarray:
+    reach = _reach_steps(Lx, Ly)
+    with np.errstate(divide="ignore"):
+        f = np.where(reach == UNREACHABLE, 0.0, 1.0 / (reach + offset))
+    f.setflags(write=False)
+    return f
 
 
 @lru_cache(maxsize=4)

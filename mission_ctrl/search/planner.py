@@ -133,8 +133,7 @@ def decision_values(
     rr = np.arange(R)[:, None, None]
     g = base[rr, cells]
     if p.w_c != 0.0:
-        g -= p.w_c * rivaling_force(grid.reach_steps(), committed, alive, cells, p.force_offset,
-                                    who)
+        g -= p.w_c * rivaling_force(grid.force_table(p.force_offset), committed, alive, cells, who)
     s = survive[rr, cells]
     bounds = np.cumsum([0] + sizes)
     lo, hi = bounds[-2], bounds[-1]

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grid import UNREACHABLE
 
 
 def target_confirmation_reward(
@@ -44,25 +43,23 @@ def threat_avoidance_reward(
 
 
 def rivaling_force(
-    reach: np.ndarray,
+    force: np.ndarray,
     others: np.ndarray,
     alive: np.ndarray,
     cells: np.ndarray,
-    offset: float = 1.0,
     who: np.ndarray | None = None,
 ) -> np.ndarray:
     """F_i at ``cells``, eqs. 26-27: ``sum over live j != i of 1 / (l_j + offset)``.
 
-    ``reach[s, c]`` are the least moves l from state s to cell c (see
-    :meth:`Grid.reach_steps`); ``others`` ``(R, N)`` the committed next states of all
-    vehicles, ``alive`` ``(R, N)``; ``cells`` ``(R, n, Q)`` the cells that vehicles
-    ``who`` (default: all N, in order) ask about. Returns ``(R, n, Q)``. Unreachable cells
-    and dead vehicles exert no force.
+    ``force[s, c]`` is ``1 / (l + offset)`` for the least moves l from state s to cell c,
+    0 where c cannot be reached (:meth:`Grid.force_table`); ``others`` ``(R, N)`` the
+    committed next states of all vehicles, ``alive`` ``(R, N)``; ``cells`` ``(R, n, Q)``
+    the cells that vehicles ``who`` (default: all N, in order) ask about. Returns
+    ``(R, n, Q)``. Dead vehicles exert no force.
     """
     R, N = others.shape
     who = np.arange(N) if who is None else np.asarray(who)
-    # l[r, j, i, q] = steps of vehicle j to the q-th cell of vehicle who[i]
-    l = reach[others[:, :, None, None], cells[:, None, :, :]]
-    f = np.where(l == UNREACHABLE, 0.0, 1.0 / (l + offset))
+    # f[r, j, i, q] = force of vehicle j on the q-th cell of vehicle who[i]
+    f = force[others[:, :, None, None], cells[:, None, :, :]]
     mask = alive[:, :, None] & (np.arange(N)[:, None] != who[None, :])[None]  # (R, j, i)
     return (f * mask[..., None]).sum(axis=1)
