@@ -63,6 +63,8 @@ class LoopOptions:
     silence: dict[int, float] = field(default_factory=dict)  # vehicle index -> sim time its link dies
     on_ports: Callable[[list[int]], None] | None = None  # told the ground's UDP ports (tests)
     step_timeout: float = 60.0  # s the ground waits for a vehicle's next scan
+    retry_s: float | None = None  # resend unanswered commands and scans after this (wall s);
+    # default: 0.3 s, or 4 x the injected latency plus 50 ms when that is shorter
     gcs: str | None = None  # a ground station endpoint that watches the team (udpout:HOST:PORT)
     connect: tuple[str, ...] = ()  # external autopilots instead of built-in ones
 
@@ -352,6 +354,9 @@ def run_mavlink(
         lw = bridge
     else:
         sysids = list(range(1, N + 1))
+    # on loopback a lost message is known lost after a few latencies; an external link may be slower
+    retry = opts.retry_s or (0.3 if bridge is not None else
+                             min(0.3, 4 * opts.latency_ms / 1000 + 0.05))
     link = GroundLink(["udpin:127.0.0.1:0" for _ in range(N)], team=sysids, forward=opts.gcs)
     ports = [ep.local_port for ep in link.transport.endpoints]
     if opts.on_ports:
@@ -366,7 +371,7 @@ def run_mavlink(
             vehicles.append(swarm.add(VehicleConfig(
                 sysid=sysid, autopilot=opts.autopilot, vehicle=opts.vehicle,
                 endpoint=f"udpout:127.0.0.1:{ports[i]}", home=(float(lat), float(lon), geo.alt0),
-                heading_deg=float(geo.yaw(o)),
+                heading_deg=float(geo.yaw(o)), scan_retry_s=retry, scan_retry_max_s=max(retry, 0.5),
                 faults=replace(faults, seed=seed * 1000 + i, outages=(
                     ((opts.silence[i], 1e12),) if i in opts.silence else ())),
             )))
@@ -385,7 +390,8 @@ def run_mavlink(
     scale = 1.0 if lockstep or bridge else min(1.0, 10.0 / opts.speedup)
     # an external world watches the vehicles' positions to make their scans: keep them fast
     cfg = ControlConfig(strict=lockstep, step_timeout=opts.step_timeout, stream_scale=scale,
-                        slow_search_telemetry=bridge is None)
+                        slow_search_telemetry=bridge is None,
+                        command_timeout=retry)
     ctl = SearchController(link, geo, session, sysids, keys, s.T_f, cfg)
     cells_flown: list[list[int]] = [[int(grid.cell_of[starts[i]])] for i in range(N)]
     is_target = world.target_mask
