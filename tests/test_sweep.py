@@ -85,3 +85,47 @@ def test_sweep_command_writes_csv_and_figure(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
     assert len(list(csv.DictReader(open(tmp_path / "sweep.csv")))) == 2 * 3 * 4
+
+
+def test_a_sweep_on_a_dask_scheduler_over_tcp_gives_the_same_csv(tmp_path):
+    pytest.importorskip("dask.distributed")
+    import os
+    import signal
+    import socket
+    import time
+
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                               "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)]
+    try:
+        deadline = time.monotonic() + 30
+        while True:  # until the scheduler listens
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "dask scheduler did not start"
+                time.sleep(0.2)
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", f"tcp://127.0.0.1:{port}",
+             "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
+        got = sw.run_sweep(base(), VARY, tmp_path / "tcp",
+                           sw.Executor("dask", None, f"tcp://127.0.0.1:{port}"), block=6)
+        ref = sw.run_sweep(base(), VARY, tmp_path / "serial", sw.Executor("serial"), block=6)
+        assert got.read_text() == ref.read_text()
+    finally:
+        for p in reversed(procs):
+            try:
+                os.killpg(p.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(5)
