@@ -157,3 +157,21 @@ def test_mavproxy_loads_a_mission_written_by_coopsearch_plan(tmp_path):
     finally:
         _end_group(proc)
         swarm.stop()
+
+
+@pytest.mark.slow
+def test_mavproxy_watches_a_coopsearch_run_on_the_gcs_port(tmp_path):
+    """`coopsearch run --gcs udpout:...`: MAVProxy on that port sees every vehicle fly."""
+    port = free_udp_port()
+    proc, reader = _start_mavproxy(port, tmp_path)
+    try:
+        run = subprocess.run(
+            [sys.executable, "-m", "mission_ctrl.cli", "run", "--transport", "mavlink",
+             "--steps", "12", "--gcs", f"udpout:127.0.0.1:{port}", "--out", str(tmp_path / "run"),
+             "-q"], capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stderr
+        seen = {line.split("Detected vehicle ")[1].split(":")[0]
+                for line in reader.all if "Detected vehicle " in line}
+        assert seen == {"1", "2", "3", "4", "5"}
+    finally:
+        _end_group(proc)
