@@ -400,8 +400,9 @@ def run_mavlink(
         m = ses.metrics(is_target[None])
         writer.row(t, m)
         if t > 0:
+            lost_now = {sysids.index(x) for x in rep.lost}  # still over the cell they died in
             for i in range(N):
-                if ses.fleet.alive[0, i] or i in [sysids.index(x) for x in rep.lost]:
+                if ses.fleet.alive[0, i] or i in lost_now:
                     cells_flown[i].append(int(grid.cell_of[ses.fleet.current[0, i]]))
         if progress:
             c = link.counters
