@@ -57,6 +57,14 @@ def _resolve(args: argparse.Namespace, extra: dict | None = None) -> sc.Scenario
     return s
 
 
+def _out_folder(out: Path | None, kind: str) -> Path:
+    """``--out``, or a new folder here named for the command and the time."""
+    out = out or Path(f"coopsearch-{kind}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out}: exists and is not a folder")
+    return out
+
+
 def cmd_scenario(args: argparse.Namespace) -> int:
     s = _resolve(args)
     sys.stdout.write(s.to_toml())
@@ -70,9 +78,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     s = _resolve(args, {"runs": args.runs, "seed": args.seed, "strategies": strategies})
     if args.ablation:
         s = sc.validate(ex.ablation_scenario(s))
-    out = args.out or Path(f"coopsearch-experiment-{time.strftime('%Y%m%d-%H%M%S')}")
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out {out}: exists and is not a folder")
+    out = _out_folder(args.out, "experiment")
 
     from tqdm import tqdm
 
@@ -167,8 +173,7 @@ def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    if args.out is None:
-        args.out = Path(f"coopsearch-demo-{time.strftime('%Y%m%d-%H%M%S')}")
+    args.out = _out_folder(args.out, "demo")
     return cmd_run(args)
 
 
@@ -181,9 +186,7 @@ def _progress_bar(total: int, quiet: bool, desc: str):
 def cmd_run(args: argparse.Namespace) -> int:
     s = _resolve(args, {"T_f": args.steps, "seed": args.seed})
     sc.parse_strategy(args.strategy)  # refuse an unknown strategy before anything runs
-    out = args.out or Path(f"coopsearch-run-{time.strftime('%Y%m%d-%H%M%S')}")
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out {out}: exists and is not a folder")
+    out = _out_folder(args.out, "run")
     bar = _progress_bar(s.T_f, args.quiet, f"{args.strategy} ({args.transport})")
 
     def progress(t: int, m: dict, extra: str = "") -> None:

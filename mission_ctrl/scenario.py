@@ -279,6 +279,12 @@ def preset(name: str) -> Scenario:
     return from_dict(tomllib.loads(res.read_text(encoding="utf-8")))
 
 
+def parse_values(key: str, text: str) -> list[Any]:
+    """The comma-separated values of one known key (``--vary T=2,3,4``), each coerced."""
+    _check_key(key)
+    return [_coerce(key, _parse_value(v.strip())) for v in text.split(",") if v.strip()]
+
+
 def apply_sets(s: Scenario, assignments: list[str]) -> Scenario:
     """Apply ``key=value`` overrides (values in TOML syntax, or bare strings)."""
     changes: dict[str, Any] = {}

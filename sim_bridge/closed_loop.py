@@ -35,16 +35,24 @@ from mission_ctrl.link import GroundLink, LinkError
 from mission_ctrl.scenario import Scenario
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.grid import make_grid
-from mission_ctrl.search.seeding import stream, tie_keys
+from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
 from .output import RunWriter, plot_map, write_flown_paths
-from .world import SensorModel, World
+from .world import Outcomes, World
 
 DT = 0.1  # s of simulated time per physics step of the lockstep world
 SETUP_SPEEDUP = 5.0  # clock rate until every vehicle is airborne: arming and takeoff
 # exchanges happen in wall time, and ArduPilot disarms 10 s (simulated) after arming
 WAIT_POLL = 0.0005  # s between checks while the world waits for the ground
+
+
+def at_target(v: Vehicle, radius: float) -> bool:
+    """Within ``radius`` m of its guided target, and at its altitude (lock held)."""
+    tgt = v.navigator.guided
+    return tgt is not None and (
+        math.hypot(tgt[0] - v.state.north, tgt[1] - v.state.east) <= radius
+        and abs(tgt[2] - v.state.up) <= 1.5)
 
 
 class WorldError(RuntimeError):
@@ -69,16 +77,6 @@ class LoopOptions:
     connect: tuple[str, ...] = ()  # external autopilots instead of built-in ones
 
 
-def run_draws(s: Scenario, seed: int, run: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Sensor and threat uniforms ``(T_f + 1, N)``: the direct run's rows, plus one.
-
-    Row T_f (step T_f + 1) is the survivors' extra scan that tells the ground who is
-    still alive after the last step; it is never applied to the maps.
-    """
-    shape = (s.T_f + 1, s.N)
-    return stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape)
-
-
 @dataclass
 class WorldState:
     """What the world did, for the summary."""
@@ -94,13 +92,10 @@ class WorldState:
 class LockstepWorld:
     """Drives a lockstep swarm through the search's step boundaries (its own thread)."""
 
-    def __init__(self, swarm: Swarm, vehicles: list[Vehicle], s: Scenario, world: World,
-                 geo: GeoGrid, u_sensor: np.ndarray, u_threat: np.ndarray,
-                 wait_timeout: float = 60.0) -> None:
-        self.swarm, self.vehicles, self.s, self.world, self.geo = swarm, vehicles, s, world, geo
-        self.u_sensor, self.u_threat = u_sensor, u_threat
-        self.sensor = SensorModel(s.pc, s.pf)
-        self.is_target = world.target_mask
+    def __init__(self, swarm: Swarm, vehicles: list[Vehicle], s: Scenario,
+                 geo: GeoGrid, outcomes: Outcomes, wait_timeout: float = 60.0) -> None:
+        self.swarm, self.vehicles, self.s, self.geo = swarm, vehicles, s, geo
+        self.outcomes = outcomes
         self.wait_timeout = wait_timeout
         self.state = WorldState()
         self.stop = threading.Event()
@@ -123,13 +118,8 @@ class LockstepWorld:
     def _target(self, v: Vehicle):
         return v.navigator.guided
 
-    def _arrived(self, v: Vehicle, target=None) -> bool:
-        tgt = target or self._target(v)
-        if tgt is None:
-            return False
-        st = v.state
-        return (math.hypot(tgt[0] - st.north, tgt[1] - st.east) <= self.radius
-                and abs(tgt[2] - st.up) <= 1.5)
+    def _arrived(self, v: Vehicle) -> bool:
+        return at_target(v, self.radius)
 
     def _over(self, v: Vehicle, cell: tuple[int, int]) -> bool:
         lat, lon = v.latlon()
@@ -211,7 +201,7 @@ class LockstepWorld:
                 for i in live:  # scans in vehicle order
                     x, y = cells[i]
                     c = y * s.Lx + x
-                    b = bool(self.sensor.read(self.is_target[c], self.u_sensor[k - 1, i]))
+                    b = self.outcomes.reading(k, i, c)
                     self.vehicles[i].sensor.report(x, y, int(b), step=k)
                     self.state.scans += 1
             self._wait(lambda i: self.vehicles[i].sensor.unacked == 0,
@@ -221,8 +211,7 @@ class LockstepWorld:
             with self.swarm.lock:
                 for i in live:
                     x, y = cells[i]
-                    kk = self.world.threat[y * s.Lx + x]
-                    if self.u_threat[k - 1, i] < kk:
+                    if self.outcomes.shot(k, i, y * s.Lx + x):
                         self.vehicles[i].kill(f"shot down over cell ({x}, {y})")
                         self.state.kills.append((k, i, f"cell ({x}, {y})"))
             self._wait(lambda i: i not in held or self._target(self.vehicles[i]) != held[i],
@@ -243,12 +232,10 @@ class FreeWorld:
     that scan, so no scan is lost with the vehicle.
     """
 
-    def __init__(self, vehicles: list[Vehicle], s: Scenario, world: World, geo: GeoGrid,
-                 u_sensor: np.ndarray, u_threat: np.ndarray, first_cells) -> None:
-        self.vehicles, self.s, self.world, self.geo = vehicles, s, world, geo
-        self.u_sensor, self.u_threat = u_sensor, u_threat
-        self.sensor = SensorModel(s.pc, s.pf)
-        self.is_target = world.target_mask
+    def __init__(self, vehicles: list[Vehicle], s: Scenario, geo: GeoGrid,
+                 outcomes: Outcomes, first_cells) -> None:
+        self.vehicles, self.s, self.geo = vehicles, s, geo
+        self.outcomes = outcomes
         self.first_cells = first_cells
         self.radius = geo.cell_size / 4
         self.state = WorldState()
@@ -267,12 +254,6 @@ class FreeWorld:
             return None
         return (self.last_scan[0] - self.first_scan[0]) / (self.last_scan[1] - self.first_scan[1])
 
-    def _arrived(self, v: Vehicle) -> bool:
-        tgt = v.navigator.guided
-        return tgt is not None and (
-            math.hypot(tgt[0] - v.state.north, tgt[1] - v.state.east) <= self.radius
-            and abs(tgt[2] - v.state.up) <= 1.5)
-
     def __call__(self, swarm: Swarm, dt: float) -> None:
         s = self.s
         if self.speedup is not None and all(v.airborne or not v.alive for v in self.vehicles):
@@ -284,7 +265,7 @@ class FreeWorld:
                 if v.sensor.unacked == 0:
                     v.kill(self.doom.pop(i))
                 continue
-            if self.step[i] > s.T_f or not self._arrived(v):
+            if self.step[i] > s.T_f or not at_target(v, self.radius):
                 continue
             tgt = v.navigator.guided
             if tgt == self.last_target[i]:
@@ -295,14 +276,14 @@ class FreeWorld:
             self.last_target[i] = tgt
             k = self.step[i] = self.step[i] + 1
             c = y * s.Lx + x
-            b = bool(self.sensor.read(self.is_target[c], self.u_sensor[k - 1, i]))
+            b = self.outcomes.reading(k, i, c)
             v.sensor.report(x, y, int(b), step=k)
             self.state.scans += 1
             self.state.step = max(self.state.step, k)
             mark = (swarm.sim_time, time.monotonic())
             self.first_scan = self.first_scan or mark
             self.last_scan = mark
-            if k <= s.T_f and self.u_threat[k - 1, i] < self.world.threat[c]:
+            if k <= s.T_f and self.outcomes.shot(k, i, c):
                 self.doom[i] = f"shot down over cell ({x}, {y})"
                 self.state.kills.append((k, i, f"cell ({x}, {y})"))
 
@@ -328,7 +309,7 @@ def run_mavlink(
     grid = make_grid(s.Lx, s.Ly)
     geo = s.geo()
     world = World.draw(s, seed, 0)
-    u_sensor, u_threat = run_draws(s, seed)
+    outcomes = Outcomes.draw(s, world, seed)
     N = s.N
     first_cells = LockstepWorld.first_cells_of(s)
     starts = start_states(grid, N)
@@ -340,7 +321,7 @@ def run_mavlink(
     if opts.connect:
         from .external import ExternalBridge
 
-        bridge = ExternalBridge(list(opts.connect), s, world, geo, u_sensor, u_threat, first_cells)
+        bridge = ExternalBridge(list(opts.connect), s, geo, outcomes, first_cells)
         try:
             sysids = bridge.sysids(timeout=15.0)
         except TimeoutError as e:
@@ -376,9 +357,9 @@ def run_mavlink(
                     ((opts.silence[i], 1e12),) if i in opts.silence else ())),
             )))
         if opts.lockstep:
-            lw = LockstepWorld(swarm, vehicles, s, world, geo, u_sensor, u_threat, opts.wait_timeout)
+            lw = LockstepWorld(swarm, vehicles, s, geo, outcomes, opts.wait_timeout)
         else:
-            lw = FreeWorld(vehicles, s, world, geo, u_sensor, u_threat, first_cells)
+            lw = FreeWorld(vehicles, s, geo, outcomes, first_cells)
             if opts.speedup > SETUP_SPEEDUP:  # arming and takeoff at a pace the ground can follow
                 lw.speedup, swarm.speedup = opts.speedup, SETUP_SPEEDUP
             swarm.on_tick(lw)

@@ -21,14 +21,12 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from coopsearch_dialect import mavlink
 from mission_ctrl.geo import GeoGrid
 from mission_ctrl.link.transport import Endpoint
 from mission_ctrl.scenario import Scenario
 
-from .world import SensorModel, World
+from .world import Outcomes
 
 SENSOR_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 RETRY_S = 0.2
@@ -57,13 +55,9 @@ class _Vehicle:
 class ExternalBridge:
     """Relays N external vehicles to a ground link and plays the world for them."""
 
-    def __init__(self, connects: list[str], s: Scenario, world: World, geo: GeoGrid,
-                 u_sensor: np.ndarray, u_threat: np.ndarray,
+    def __init__(self, connects: list[str], s: Scenario, geo: GeoGrid, outcomes: Outcomes,
                  first_cells: list[tuple[int, int]]) -> None:
-        self.s, self.world, self.geo = s, world, geo
-        self.u_sensor, self.u_threat = u_sensor, u_threat
-        self.sensor = SensorModel(s.pc, s.pf)
-        self.is_target = world.target_mask
+        self.s, self.geo, self.outcomes = s, geo, outcomes
         self.first_cells = first_cells
         self.radius = geo.cell_size / 4
         self.vehicles: list[_Vehicle] = []
@@ -206,7 +200,7 @@ class ExternalBridge:
             v.last_scanned = v.target
             k = v.step = v.step + 1
             c = y * s.Lx + x
-            b = bool(self.sensor.read(self.is_target[c], self.u_sensor[k - 1, i]))
+            b = self.outcomes.reading(k, i, c)
             msg = mavlink.MAVLink_coopsearch_scan_message(
                 v.session, v.seq, int(k * 1e6), k, x, y, int(v.lat * 1e7), int(v.lon * 1e7),
                 float(v.alt or 0.0), math.nan, int(b))
@@ -216,6 +210,6 @@ class ExternalBridge:
             v.seq += 1
             self._to_ground(v, frame)
             self.scans += 1
-            if k <= s.T_f and self.u_threat[k - 1, i] < self.world.threat[c]:
+            if k <= s.T_f and self.outcomes.shot(k, i, c):
                 v.doomed = f"shot down over cell ({x}, {y})"
                 self.kills.append((k, i, v.doomed))

@@ -22,7 +22,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from mission_ctrl.scenario import Scenario, ScenarioError, _coerce, _check_key, _parse_value, from_dict
+from mission_ctrl.scenario import Scenario, ScenarioError, from_dict, parse_values
 
 from .direct import METRICS, run_batch
 
@@ -38,12 +38,11 @@ def parse_vary(specs: Sequence[str]) -> list[tuple[str, list]]:
         key = key.strip()
         if not eq or not key or not values.strip():
             raise ScenarioError(f"--vary {spec!r}: expected key=v1,v2,...")
-        _check_key(key)
+        vals = parse_values(key, values)
         if key in ("runs", "seed", "strategies"):
             raise ScenarioError(f"--vary {key}: not a parameter of the search")
         if any(k == key for k, _ in out):
             raise ScenarioError(f"--vary {key}: given twice")
-        vals = [_coerce(key, _parse_value(v.strip())) for v in values.split(",") if v.strip()]
         out.append((key, vals))
     return out
 

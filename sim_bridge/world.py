@@ -73,3 +73,28 @@ def world_draws(scenario: Scenario, seed: int, run: int) -> tuple[np.ndarray, np
     """Sensor and threat uniforms of one run, each ``(T_f, N)`` (step-major)."""
     shape = (scenario.T_f, scenario.N)
     return stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape)
+
+
+@dataclass(frozen=True)
+class Outcomes:
+    """What the world decides, one UAV and one step (k = 1, 2, ...) at a time: the reading
+    of the cell it is over, and whether the threats destroy it there. The runners over
+    MAVLink ask this as each vehicle reaches its cell; the draws are the direct run's,
+    plus one extra step (the survivors' last scan after T_f)."""
+
+    world: World
+    sensor: SensorModel
+    u_sensor: np.ndarray  # (T_f + 1, N)
+    u_threat: np.ndarray
+
+    @classmethod
+    def draw(cls, scenario: Scenario, world: World, seed: int, run: int = 0) -> Outcomes:
+        shape = (scenario.T_f + 1, scenario.N)
+        return cls(world, SensorModel(scenario.pc, scenario.pf),
+                   stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape))
+
+    def reading(self, k: int, i: int, cell: int) -> bool:
+        return bool(self.sensor.read(self.world.target_mask[cell], self.u_sensor[k - 1, i]))
+
+    def shot(self, k: int, i: int, cell: int) -> bool:
+        return bool(self.u_threat[k - 1, i] < self.world.threat[cell])
