@@ -133,7 +133,7 @@ def decision_values(
     rr = np.arange(R)[:, None, None]
     g = base[rr, cells]
     if p.w_c != 0.0:
-        g -= p.w_c * rivaling_force(grid.force_table(p.force_offset), committed, alive, cells, who)
+        g -= p.w_c * rivaling_force(grid.reach(), p.force_offset, committed, alive, cells, who)
     s = survive[rr, cells]
     bounds = np.cumsum([0] + sizes)
     lo, hi = bounds[-2], bounds[-1]

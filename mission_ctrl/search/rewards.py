@@ -7,7 +7,12 @@ look-ahead nodes; callers pad maps with one extra column for it.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from .reach import Reach
 
 
 
@@ -43,7 +48,8 @@ def threat_avoidance_reward(
 
 
 def rivaling_force(
-    force: np.ndarray,
+    reach: "Reach",
+    offset: float,
     others: np.ndarray,
     alive: np.ndarray,
     cells: np.ndarray,
@@ -51,15 +57,14 @@ def rivaling_force(
 ) -> np.ndarray:
     """F_i at ``cells``, eqs. 26-27: ``sum over live j != i of 1 / (l_j + offset)``.
 
-    ``force[s, c]`` is ``1 / (l + offset)`` for the least moves l from state s to cell c,
-    0 where c cannot be reached (:meth:`Grid.force_table`); ``others`` ``(R, N)`` the
-    committed next states of all vehicles, ``alive`` ``(R, N)``; ``cells`` ``(R, n, Q)``
-    the cells that vehicles ``who`` (default: all N, in order) ask about. Returns
-    ``(R, n, Q)``. Dead vehicles exert no force.
+    ``reach`` looks up l, the least moves from a state to a cell (0 force where the cell
+    cannot be reached); ``others`` ``(R, N)`` the committed next states of all vehicles,
+    ``alive`` ``(R, N)``; ``cells`` ``(R, n, Q)`` the cells that vehicles ``who`` (default:
+    all N, in order) ask about. Returns ``(R, n, Q)``. Dead vehicles exert no force.
     """
     R, N = others.shape
     who = np.arange(N) if who is None else np.asarray(who)
     # f[r, j, i, q] = force of vehicle j on the q-th cell of vehicle who[i]
-    f = force[others[:, :, None, None], cells[:, None, :, :]]
+    f = reach.force_pairs(others, cells, offset)
     mask = alive[:, :, None] & (np.arange(N)[:, None] != who[None, :])[None]  # (R, j, i)
     return (f * mask[..., None]).sum(axis=1)

@@ -1,0 +1,414 @@
+"""Reach steps ``l(s, c)`` (eq. 26) by lookup, at a cost that does not grow with the grid.
+
+``l(s, c)`` is the least number of moves, through viable states only, that takes a vehicle
+from state ``s`` to be in cell ``c``. Two exact implementations:
+
+* :class:`DenseReach` holds the whole ``states x cells`` table (one reverse breadth-first
+  search from every cell). Fastest lookups; used on small grids (the paper's 20x20 table is
+  2.5 MB, a 100x100 one would be 1.6 GB).
+* :class:`TiledReach` holds tables that the geometry fixes once per grid, each by
+  breadth-first search on a *virtual* grid that has only some of the four edges, and looks
+  a pair up by where its two ends lie. Call an end *near* an edge when its cell is less
+  than ``BAND`` cells from it, and a cell in a *corner* when it is near two edges.
+
+  - Neither end near any edge: the free-space distance, a table by heading and relative
+    offset.
+  - The target cell in a corner, or else the source in a corner: one table per corner cell
+    (reverse search from it), or per corner state (forward search), on the real grid: exact
+    by construction.
+  - Otherwise each end is near at most one edge, and the distance is the free-space one
+    plus, for each edge that one end is near, the delay that this edge alone causes:
+    ``l = l_free + sum over those edges e of (l_e - l_free)``, where ``l_e`` is the distance
+    on the half-plane bounded by ``e`` only (tables by the near end's depth, the other end's
+    depth and the offset along the edge).
+
+  The delays of two edges add exactly and an edge further than ``BAND`` cells from both
+  ends never changes a shortest path; both facts were established by comparing against the
+  dense table on all pairs of many grids (the tests keep doing that), with 4 the least
+  band width at which they hold.
+
+Tables for 200x200 take about 45 MB, for 500x500 about 270 MB, against 640 GB for dense.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from .grid import DX, DY, N_ORIENT, UNREACHABLE, make_grid
+
+BAND = 4  # an end closer than this to an edge is "near" it (least width that is exact)
+MARGIN = BAND + 4  # room left beyond a virtual grid's absent edges
+DENSE_MAX_ENTRIES = 1 << 22  # states x cells at or below which the dense table is used
+
+_TURNS = np.array([-1, 0, 1], dtype=np.int64)
+
+
+def mirror_x(o: np.ndarray) -> np.ndarray:
+    """Orientation seen in the grid reflected east-west (the move set is symmetric)."""
+    return (8 - o) % 8
+
+
+def mirror_y(o: np.ndarray) -> np.ndarray:
+    """Orientation seen in the grid reflected north-south."""
+    return (4 - o) % 8
+
+
+def transpose_o(o: np.ndarray) -> np.ndarray:
+    """Orientation seen in the grid reflected about its diagonal (x and y swapped)."""
+    return (2 - o) % 8
+
+
+# --- breadth-first search on a W x H box (all four sides are edges) ------------------
+
+
+def box_viable(W: int, H: int) -> np.ndarray:
+    """Viable states of a ``W x H`` box, flat ``(y * W + x) * 8 + o`` (greatest fixed point)."""
+    v = np.ones((H, W, N_ORIENT), dtype=bool)
+    while True:
+        ok = np.zeros_like(v)
+        for o in range(N_ORIENT):
+            for t in _TURNS:
+                o2 = (o + int(t)) % N_ORIENT
+                dx, dy = int(DX[o2]), int(DY[o2])
+                ys = slice(max(0, -dy), H - max(0, dy))
+                xs = slice(max(0, -dx), W - max(0, dx))
+                yt = slice(max(0, dy), H - max(0, -dy))
+                xt = slice(max(0, dx), W - max(0, -dx))
+                ok[ys, xs, o] |= v[yt, xt, o2]
+        new = v & ok
+        if np.array_equal(new, v):
+            return v.reshape(-1)
+        v = new
+
+
+def box_bfs(
+    W: int,
+    H: int,
+    viable: np.ndarray,
+    groups: list[np.ndarray],
+    reverse: bool,
+    per_cell: bool,
+) -> np.ndarray:
+    """Moves from each group of start states (forward) or to it (``reverse``), over viable
+    states of a ``W x H`` box: ``(len(groups), H, W)`` to cells if ``per_cell``, else
+    ``(len(groups), H, W, 8)`` from or to states; ``UNREACHABLE`` where no path exists.
+
+    Up to 64 searches run at once, one bit each in a word per state, advancing only the
+    states that gained a bit in the last move; searches from nearby starts share most work.
+    """
+    S = W * H * N_ORIENT
+    size = W * H if per_cell else S
+    out = np.full((len(groups), size), UNREACHABLE, dtype=np.uint16)
+    for first in range(0, len(groups), 64):
+        batch = groups[first : first + 64]
+        reached = np.zeros(S, dtype=np.uint64)
+        cell_seen = np.zeros(W * H, dtype=np.uint64) if per_cell else None
+        st = np.concatenate([np.asarray(g, dtype=np.int64) for g in batch])
+        bits = np.concatenate(
+            [np.full(len(g), np.uint64(1) << np.uint64(i), dtype=np.uint64) for i, g in enumerate(batch)]
+        )
+        keep = viable[st]
+        st, bits = _or_by_key(st[keep], bits[keep])
+        level = 0
+        while st.size:
+            reached[st] |= bits
+            _record(out, first, level, st, bits, cell_seen)
+            level += 1
+            o = st & 7
+            c = st >> 3
+            x = c % W
+            y = c // W
+            if reverse:  # predecessors: came from the cell behind, turned by -1, 0, +1
+                x2 = np.repeat((x - DX[o])[:, None], 3, axis=1)
+                y2 = np.repeat((y - DY[o])[:, None], 3, axis=1)
+                o2 = (o[:, None] - _TURNS) % N_ORIENT
+            else:
+                o2 = (o[:, None] + _TURNS) % N_ORIENT
+                x2 = x[:, None] + DX[o2]
+                y2 = y[:, None] + DY[o2]
+            inside = (x2 >= 0) & (x2 < W) & (y2 >= 0) & (y2 < H)
+            nxt = ((y2 * W + x2) * N_ORIENT + o2)[inside]
+            nb = np.repeat(bits[:, None], 3, axis=1)[inside]
+            ok = viable[nxt]
+            nxt, nb = _or_by_key(nxt[ok], nb[ok])
+            nb &= ~reached[nxt]
+            ok = nb != 0
+            st, bits = nxt[ok], nb[ok]
+    shape = (len(groups), H, W) if per_cell else (len(groups), H, W, N_ORIENT)
+    return out.reshape(shape)
+
+
+def _or_by_key(keys: np.ndarray, bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted unique keys and the OR of the bits of each."""
+    if not keys.size:
+        return keys, bits
+    order = np.argsort(keys, kind="stable")
+    keys, bits = keys[order], bits[order]
+    starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
+    return keys[starts], np.bitwise_or.reduceat(bits, starts)
+
+
+def _record(out, first, level, st, bits, cell_seen) -> None:
+    """Write ``level`` where a search reached a state (or a cell, first time) just now."""
+    if cell_seen is not None:
+        st, bits = _or_by_key(st >> 3, bits)
+        bits = bits & ~cell_seen[st]
+        cell_seen[st] |= bits
+        keep = bits != 0
+        st, bits = st[keep], bits[keep]
+    if not st.size:
+        return
+    flags = np.unpackbits(bits.astype("<u8").view(np.uint8).reshape(-1, 8), axis=1, bitorder="little")
+    row, bit = np.nonzero(flags)
+    out[first + bit, st[row]] = level
+
+
+# --- the exact implementations --------------------------------------------------------
+
+
+class Reach:
+    """``steps(states, cells)`` and ``force(states, cells, offset)`` for broadcastable
+    integer arrays; the sentinel state ``S`` and sentinel cell ``C`` are unreachable."""
+
+    Lx: int
+    Ly: int
+
+    def steps(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def force(self, states: np.ndarray, cells: np.ndarray, offset: float = 1.0) -> np.ndarray:
+        """``1 / (l + offset)`` (eq. 26), 0 where unreachable."""
+        l = self.steps(states, cells)
+        with np.errstate(divide="ignore"):
+            return np.where(l == UNREACHABLE, 0.0, 1.0 / (l + offset))
+
+    def force_pairs(self, others: np.ndarray, cells: np.ndarray, offset: float) -> np.ndarray:
+        """Force of every vehicle on every asked cell of its run: ``others`` ``(R, N)``
+        states, ``cells`` ``(R, n, Q)`` -> ``(R, N, n, Q)``."""
+        R, N = others.shape
+        C1 = self.Lx * self.Ly + 1
+        # each distinct (run, cell) once: look-ahead trees overlap a lot
+        keys = (np.arange(R)[:, None, None] * C1 + cells).reshape(-1)
+        uniq, inv = np.unique(keys, return_inverse=True)
+        run, cell = np.divmod(uniq, C1)
+        fu = self.force(others[run], cell[:, None], offset)  # (U, N)
+        return np.moveaxis(fu[inv.reshape(-1)].reshape(cells.shape + (N,)), -1, 1)
+
+    @property
+    def nbytes(self) -> int:
+        raise NotImplementedError
+
+
+@dataclass(eq=False)
+class DenseReach(Reach):
+    """The whole ``(S + 1) x (C + 1)`` table (:meth:`Grid.reach_steps`)."""
+
+    Lx: int
+    Ly: int
+    table: np.ndarray = field(repr=False)
+    _force: dict = field(default_factory=dict, repr=False)
+
+    def steps(self, states, cells):
+        return self.table[states, cells]
+
+    def force(self, states, cells, offset: float = 1.0):
+        f = self._force.get(offset)
+        if f is None:
+            f = make_grid(self.Lx, self.Ly).force_table(offset)
+            self._force[offset] = f
+        return f[states, cells]
+
+    def force_pairs(self, others, cells, offset):
+        return self.force(others[:, :, None, None], cells[:, None, :, :], offset)
+
+    @property
+    def nbytes(self) -> int:
+        return self.table.nbytes
+
+
+@dataclass(eq=False)
+class EdgeTables:
+    """Half-plane distances for the edge ``x = 0`` of a grid ``P`` wide and ``A`` long.
+
+    ``near_source[o, a, k, x]``: from state ``(a, y, o)``, ``a < BAND``, to cell
+    ``(x, y + k - (A - 1))``. ``near_target[b, k, x, o]``: from state ``(x, y, o)`` to cell
+    ``(b, y + k - (A - 1))``, ``b < BAND``.
+    """
+
+    P: int
+    A: int
+    near_source: np.ndarray = field(repr=False)
+    near_target: np.ndarray = field(repr=False)
+
+    @classmethod
+    def build(cls, P: int, A: int) -> "EdgeTables":
+        M = MARGIN
+        W, H = P + M, 2 * A - 1 + 2 * M
+        y0 = A - 1 + M
+        viable = box_viable(W, H)
+        rows = slice(M, M + 2 * A - 1)
+        sources = [
+            np.array([(y0 * W + a) * N_ORIENT + o]) for o in range(N_ORIENT) for a in range(BAND)
+        ]
+        ns = box_bfs(W, H, viable, sources, reverse=False, per_cell=True)[:, rows, :P]
+        ns = ns.reshape(N_ORIENT, BAND, 2 * A - 1, P)
+        targets = [(y0 * W + b) * N_ORIENT + np.arange(N_ORIENT) for b in range(BAND)]
+        nt = box_bfs(W, H, viable, targets, reverse=True, per_cell=False)[:, rows, :P]
+        nt = np.ascontiguousarray(nt[:, ::-1])  # source row y0 - dy  ->  index dy + A - 1
+        return cls(P=P, A=A, near_source=ns, near_target=nt)
+
+    @property
+    def nbytes(self) -> int:
+        return self.near_source.nbytes + self.near_target.nbytes
+
+
+@dataclass(eq=False)
+class TiledReach(Reach):
+    """Exact reach steps from tables whose size grows with the grid's sides, not its area."""
+
+    Lx: int
+    Ly: int
+    free: np.ndarray = field(repr=False)  # (8, 2Ly-1, 2Lx-1)
+    x_edge: EdgeTables = field(repr=False)  # west edge (east by reflection)
+    y_edge: EdgeTables = field(repr=False)  # south edge, transposed (north by reflection)
+    corner_source: np.ndarray = field(repr=False)  # (B, B, 8, Ly, Lx) from (a, b, o)
+    corner_target: np.ndarray = field(repr=False)  # (B, B, Ly, Lx, 8) to cell (a, b)
+
+    @classmethod
+    def build(cls, Lx: int, Ly: int) -> "TiledReach":
+        if min(Lx, Ly) < 3 * BAND:
+            raise ValueError(f"tiled reach needs a grid at least {3 * BAND} cells wide")
+        M = MARGIN
+        W, H = 2 * Lx - 1 + 2 * M, 2 * Ly - 1 + 2 * M
+        viable = box_viable(W, H)
+        x0, y0 = Lx - 1 + M, Ly - 1 + M
+        starts = [np.array([(y0 * W + x0) * N_ORIENT + o]) for o in range(N_ORIENT)]
+        free = box_bfs(W, H, viable, starts, reverse=False, per_cell=True)
+        free = np.ascontiguousarray(free[:, M : M + 2 * Ly - 1, M : M + 2 * Lx - 1])
+        real = make_grid(Lx, Ly).viable
+        B = BAND
+        corner = [(b * Lx + a) * N_ORIENT for b in range(B) for a in range(B)]
+        sources = [np.array([base + o]) for base in corner for o in range(N_ORIENT)]
+        cs = box_bfs(Lx, Ly, real, sources, reverse=False, per_cell=True)
+        cs = cs.reshape(B, B, N_ORIENT, Ly, Lx)
+        targets = [base + np.arange(N_ORIENT) for base in corner]
+        ct = box_bfs(Lx, Ly, real, targets, reverse=True, per_cell=False)
+        ct = ct.reshape(B, B, Ly, Lx, N_ORIENT)
+        return cls(
+            Lx=Lx,
+            Ly=Ly,
+            free=free,
+            x_edge=EdgeTables.build(Lx, Ly),
+            y_edge=EdgeTables.build(Ly, Lx),
+            corner_source=cs,
+            corner_target=ct,
+        )
+
+    @property
+    def nbytes(self) -> int:
+        return (
+            self.free.nbytes
+            + self.x_edge.nbytes
+            + self.y_edge.nbytes
+            + self.corner_source.nbytes
+            + self.corner_target.nbytes
+        )
+
+    def steps(self, states, cells):
+        states, cells = np.broadcast_arrays(np.asarray(states), np.asarray(cells))
+        shape = states.shape
+        s = states.reshape(-1).astype(np.int64)
+        c = cells.reshape(-1).astype(np.int64)
+        Lx, Ly = self.Lx, self.Ly
+        S, C = Lx * Ly * N_ORIENT, Lx * Ly
+        valid = (s < S) & (c < C)
+        s = np.where(valid, s, 0)
+        c = np.where(valid, c, 0)
+        o = s & 7
+        xs, ys = (s >> 3) % Lx, (s >> 3) // Lx
+        xc, yc = c % Lx, c // Lx
+        out = self.free[o, yc - ys + Ly - 1, xc - xs + Lx - 1].astype(np.int64)
+        B = BAND
+        far = Lx - B, Ly - B
+        ns = np.stack((xs < B, xs >= far[0], ys < B, ys >= far[1]))
+        nc = np.stack((xc < B, xc >= far[0], yc < B, yc >= far[1]))
+        touch = ns.any(axis=0) | nc.any(axis=0)
+        idx = np.flatnonzero(touch & valid)
+        if idx.size:
+            out[idx] = self._near_edges(
+                o[idx], xs[idx], ys[idx], xc[idx], yc[idx], ns[:, idx], nc[:, idx], out[idx]
+            )
+        out[~valid] = UNREACHABLE
+        return np.minimum(out, UNREACHABLE).astype(np.uint16).reshape(shape)
+
+    def _near_edges(self, o, xs, ys, xc, yc, ns, nc, free):
+        Lx, Ly = self.Lx, self.Ly
+        res = free.copy()
+        corner_c = (nc[0] | nc[1]) & (nc[2] | nc[3])
+        corner_s = (ns[0] | ns[1]) & (ns[2] | ns[3]) & ~corner_c
+        for mask, table in ((corner_c, "target"), (corner_s, "source")):
+            k = np.flatnonzero(mask)
+            if not k.size:
+                continue
+            near = nc if table == "target" else ns
+            fx, fy = near[1, k], near[3, k]  # reflect that corner onto the south-west one
+            o2 = np.where(fx, mirror_x(o[k]), o[k])
+            o2 = np.where(fy, mirror_y(o2), o2)
+            xs2 = np.where(fx, Lx - 1 - xs[k], xs[k])
+            xc2 = np.where(fx, Lx - 1 - xc[k], xc[k])
+            ys2 = np.where(fy, Ly - 1 - ys[k], ys[k])
+            yc2 = np.where(fy, Ly - 1 - yc[k], yc[k])
+            if table == "target":
+                res[k] = self.corner_target[yc2, xc2, ys2, xs2, o2]
+            else:
+                res[k] = self.corner_source[ys2, xs2, o2, yc2, xc2]
+        k = np.flatnonzero(~corner_c & ~corner_s)
+        if k.size:
+            o_, xs_, ys_, xc_, yc_ = o[k], xs[k], ys[k], xc[k], yc[k]
+            f = free[k]
+            total = f.copy()
+            unreachable = np.zeros(k.size, dtype=bool)
+            for edge in range(4):
+                ks, kc = ns[edge, k], nc[edge, k]
+                j = np.flatnonzero(ks | kc)
+                if not j.size:
+                    continue
+                d = self._edge_steps(edge, o_[j], xs_[j], ys_[j], xc_[j], yc_[j], ks[j])
+                unreachable[j] |= d == UNREACHABLE
+                total[j] += d - f[j]
+            res[k] = np.where(unreachable, UNREACHABLE, total)
+        return res
+
+    def _edge_steps(self, edge, o, xs, ys, xc, yc, source_near):
+        """Half-plane distance for edge 0..3 = west, east, south, north."""
+        Lx, Ly = self.Lx, self.Ly
+        if edge == 1:
+            xs, xc, o = Lx - 1 - xs, Lx - 1 - xc, mirror_x(o)
+        elif edge == 3:
+            ys, yc, o = Ly - 1 - ys, Ly - 1 - yc, mirror_y(o)
+        if edge in (0, 1):
+            t, p_s, p_c, k = self.x_edge, xs, xc, yc - ys + Ly - 1
+        else:  # transpose: the south edge becomes the west edge of a Ly x Lx grid
+            t, p_s, p_c, k = self.y_edge, ys, yc, xc - xs + Lx - 1
+            o = transpose_o(o)
+        out = np.empty(o.size, dtype=np.int64)
+        a = np.flatnonzero(source_near)
+        b = np.flatnonzero(~source_near)
+        out[a] = t.near_source[o[a], p_s[a], k[a], p_c[a]]
+        out[b] = t.near_target[p_c[b], k[b], p_s[b], o[b]]
+        return out
+
+
+@lru_cache(maxsize=4)
+def reach_for(Lx: int, Ly: int, mode: str = "auto") -> Reach:
+    """The reach lookup of a grid (cached): dense when small or ``mode="dense"``."""
+    g = make_grid(Lx, Ly)
+    dense = g.n_states * g.n_cells <= DENSE_MAX_ENTRIES or min(Lx, Ly) < 3 * BAND
+    if mode == "dense" or (mode == "auto" and dense):
+        return DenseReach(Lx=Lx, Ly=Ly, table=g.reach_steps())
+    if mode not in ("auto", "tiled"):
+        raise ValueError(f"reach mode must be auto, dense or tiled, not {mode!r}")
+    return TiledReach.build(Lx, Ly)
