@@ -28,7 +28,7 @@ from .search.maps import ATTACK_METRICS, CONFIRM_RULES
 from .search.planner import STRATEGIES, PlannerParams, Strategy
 
 # fields a strategy variant ("cooperative:T=2:w_c=0") may override
-VARIANT_FIELDS = ("T", "w_f", "w_e", "w_t", "w_c", "pi_t", "pi_v", "force_offset")
+VARIANT_FIELDS = ("T", "w_f", "w_e", "w_t", "w_c", "pi_t", "pi_v", "force_offset", "force_cutoff")
 MAX_T = 8
 
 
@@ -66,6 +66,7 @@ class Scenario:
     pi_t: float = 1.0
     pi_v: float = 1.0
     force_offset: float = 1.0
+    force_cutoff: int = 0  # approximation, off (0): no rivaling force beyond this many steps
     # placement on the Earth, for missions over MAVLink and plan files
     lat0: float = 47.397742  # origin: outer corner of cell (0, 0) (PX4 SITL's default home)
     lon0: float = 8.545594
@@ -81,7 +82,7 @@ class Scenario:
         return PlannerParams(
             T=self.T, T_f=self.T_f, w_f=self.w_f, w_e=self.w_e, w_t=self.w_t, w_c=self.w_c,
             pi_t=self.pi_t, pi_v=self.pi_v, pc=self.pc, pf=self.pf, theta=self.theta,
-            force_offset=self.force_offset,
+            force_offset=self.force_offset, force_cutoff=self.force_cutoff,
         )
 
     def strategy_params(self, spec: str) -> PlannerParams:
@@ -106,7 +107,7 @@ class Scenario:
 
 
 _FIELDS = {f.name: f for f in fields(Scenario)}
-_INT = {"Lx", "Ly", "N", "targets", "M", "T", "T_f", "runs", "seed"}
+_INT = {"Lx", "Ly", "N", "targets", "M", "T", "T_f", "runs", "seed", "force_cutoff"}
 _STR = {"name", "attack_metric", "confirm"}
 _PROB = ("pkill", "pc", "pf", "theta", "p0")
 
@@ -129,6 +130,8 @@ def parse_strategy(spec: str) -> tuple[Strategy, dict[str, float]]:
         overrides[key] = _coerce(key, _parse_value(value))
     if "T" in overrides and not 1 <= overrides["T"] <= MAX_T:
         raise ScenarioError(f"strategies: T in {spec!r} must be in 1..{MAX_T}")
+    if overrides.get("force_cutoff", 0) < 0:
+        raise ScenarioError(f"strategies: force_cutoff in {spec!r} must be >= 0 (0: off)")
     if overrides.get("force_offset", 1.0) <= 0:
         raise ScenarioError(f"strategies: force_offset in {spec!r} must be > 0")
     return STRATEGIES[name], overrides
@@ -208,6 +211,8 @@ def validate(s: Scenario) -> Scenario:
         raise bad("T_f", "at least one step")
     if s.force_offset <= 0:
         raise bad("force_offset", "must be > 0 (eq. 26 divides by l_j + offset, and l_j can be 0)")
+    if s.force_cutoff < 0:
+        raise bad("force_cutoff", "must be >= 0 steps (0: off, the exact rivaling force)")
     if not -90.0 < s.lat0 < 90.0:
         raise bad("lat0", "a latitude must be in (-90, 90)")
     if not -180.0 <= s.lon0 <= 180.0:

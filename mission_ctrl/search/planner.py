@@ -52,6 +52,8 @@ class PlannerParams:
     pf: float = 0.1
     theta: float = 0.95
     force_offset: float = 1.0  # eq. 26 denominator l_j + offset
+    # approximation, off when 0: vehicles more than this many moves away exert no force
+    force_cutoff: int = 0
 
     @property
     def beta(self) -> float:
@@ -133,7 +135,9 @@ def decision_values(
     rr = np.arange(R)[:, None, None]
     g = base[rr, cells]
     if p.w_c != 0.0:
-        g -= p.w_c * rivaling_force(grid.reach(), p.force_offset, committed, alive, cells, who)
+        g -= p.w_c * rivaling_force(
+            grid.reach(), p.force_offset, committed, alive, cells, who, cutoff=p.force_cutoff
+        )
     s = survive[rr, cells]
     bounds = np.cumsum([0] + sizes)
     lo, hi = bounds[-2], bounds[-1]

@@ -179,15 +179,20 @@ class Reach:
     def steps(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def force(self, states: np.ndarray, cells: np.ndarray, offset: float = 1.0) -> np.ndarray:
-        """``1 / (l + offset)`` (eq. 26), 0 where unreachable."""
-        l = self.steps(states, cells)
-        with np.errstate(divide="ignore"):
-            return np.where(l == UNREACHABLE, 0.0, 1.0 / (l + offset))
+    def force(
+        self, states: np.ndarray, cells: np.ndarray, offset: float = 1.0, cutoff: int = 0
+    ) -> np.ndarray:
+        """``1 / (l + offset)`` (eq. 26), 0 where unreachable or, if ``cutoff``, where
+        ``l > cutoff`` (the optional approximation)."""
+        return _force_of(self.steps(states, cells), offset, cutoff)
 
-    def force_pairs(self, others: np.ndarray, cells: np.ndarray, offset: float) -> np.ndarray:
+    def force_pairs(
+        self, others: np.ndarray, cells: np.ndarray, offset: float, cutoff: int = 0
+    ) -> np.ndarray:
         """Force of every vehicle on every asked cell of its run: ``others`` ``(R, N)``
         states, ``cells`` ``(R, n, Q)`` -> ``(R, N, n, Q)``."""
+        if cutoff:
+            return self._force_pairs_near(others, cells, offset, cutoff)
         R, N = others.shape
         C1 = self.Lx * self.Ly + 1
         # each distinct (run, cell) once: look-ahead trees overlap a lot
@@ -197,9 +202,38 @@ class Reach:
         fu = self.force(others[run], cell[:, None], offset)  # (U, N)
         return np.moveaxis(fu[inv.reshape(-1)].reshape(cells.shape + (N,)), -1, 1)
 
+    def _force_pairs_near(self, others, cells, offset, cutoff):
+        """Only pairs of vehicle and look-ahead tree within ``cutoff`` cells (Chebyshev) are
+        looked up: l is never less than the Chebyshev distance, so the rest exert none."""
+        R, N = others.shape
+        Lx, C = self.Lx, self.Lx * self.Ly
+        ok = cells < C
+        cx, cy = cells % Lx, cells // Lx
+        big = 1 << 30
+        x0 = np.where(ok, cx, big).min(axis=-1)[:, None]  # (R, 1, n) tree bounding boxes
+        x1 = np.where(ok, cx, -big).max(axis=-1)[:, None]
+        y0 = np.where(ok, cy, big).min(axis=-1)[:, None]
+        y1 = np.where(ok, cy, -big).max(axis=-1)[:, None]
+        jc = np.minimum(others, C * N_ORIENT - 1) >> 3
+        jx, jy = (jc % Lx)[..., None], (jc // Lx)[..., None]  # (R, N, 1)
+        gap = np.maximum(
+            np.maximum(x0 - jx, jx - x1), np.maximum(y0 - jy, jy - y1)
+        )  # (R, N, n); negative inside, huge for an all-sentinel tree
+        r, j, i = np.nonzero(gap <= cutoff)
+        out = np.zeros((R, N) + cells.shape[1:])
+        out[r, j, i] = self.force(others[r, j][:, None], cells[r, i], offset, cutoff)
+        return out
+
     @property
     def nbytes(self) -> int:
         raise NotImplementedError
+
+
+def _force_of(l: np.ndarray, offset: float, cutoff: int) -> np.ndarray:
+    none = l == UNREACHABLE
+    if cutoff:
+        none |= l > cutoff
+    return np.where(none, 0.0, 1.0 / (l.astype(np.float64) + offset))
 
 
 @dataclass(eq=False)
@@ -214,15 +248,18 @@ class DenseReach(Reach):
     def steps(self, states, cells):
         return self.table[states, cells]
 
-    def force(self, states, cells, offset: float = 1.0):
-        f = self._force.get(offset)
+    def force(self, states, cells, offset: float = 1.0, cutoff: int = 0):
+        f = self._force.get((offset, cutoff))
         if f is None:
-            f = make_grid(self.Lx, self.Ly).force_table(offset)
-            self._force[offset] = f
+            if cutoff:
+                f = _force_of(self.table, offset, cutoff)
+            else:
+                f = make_grid(self.Lx, self.Ly).force_table(offset)
+            self._force[offset, cutoff] = f
         return f[states, cells]
 
-    def force_pairs(self, others, cells, offset):
-        return self.force(others[:, :, None, None], cells[:, None, :, :], offset)
+    def force_pairs(self, others, cells, offset, cutoff: int = 0):
+        return self.force(others[:, :, None, None], cells[:, None, :, :], offset, cutoff)
 
     @property
     def nbytes(self) -> int:

@@ -68,6 +68,8 @@ def reference_values(
         force = 0.0
         for j in range(N):
             if j != i and alive[j] and c in reach[j]:
+                if p.force_cutoff and reach[j][c] > p.force_cutoff:
+                    continue
                 force += 1.0 / (reach[j][c] + p.force_offset)
         return -force
 

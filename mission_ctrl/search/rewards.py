@@ -54,6 +54,7 @@ def rivaling_force(
     alive: np.ndarray,
     cells: np.ndarray,
     who: np.ndarray | None = None,
+    cutoff: int = 0,
 ) -> np.ndarray:
     """F_i at ``cells``, eqs. 26-27: ``sum over live j != i of 1 / (l_j + offset)``.
 
@@ -61,10 +62,11 @@ def rivaling_force(
     cannot be reached); ``others`` ``(R, N)`` the committed next states of all vehicles,
     ``alive`` ``(R, N)``; ``cells`` ``(R, n, Q)`` the cells that vehicles ``who`` (default:
     all N, in order) ask about. Returns ``(R, n, Q)``. Dead vehicles exert no force.
+    ``cutoff`` > 0 is the optional approximation: no force from more than that many moves.
     """
     R, N = others.shape
     who = np.arange(N) if who is None else np.asarray(who)
     # f[r, j, i, q] = force of vehicle j on the q-th cell of vehicle who[i]
-    f = reach.force_pairs(others, cells, offset)
+    f = reach.force_pairs(others, cells, offset, cutoff)
     mask = alive[:, :, None] & (np.arange(N)[:, None] != who[None, :])[None]  # (R, j, i)
     return (f * mask[..., None]).sum(axis=1)

@@ -1,0 +1,133 @@
+"""The tiled reach lookups give exactly the dense table's l(s, c), edges and corners included,
+and the planner built on them makes the straightforward planner's decisions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mission_ctrl.scenario import from_dict, preset
+from mission_ctrl.search import reach as reach_mod
+from mission_ctrl.search.grid import DX, DY, UNREACHABLE, make_grid
+from mission_ctrl.search.reach import (
+    BAND,
+    DenseReach,
+    TiledReach,
+    mirror_x,
+    mirror_y,
+    reach_for,
+    transpose_o,
+)
+from sim_bridge.direct import run_batch, run_reference
+
+
+def _all_pairs(Lx: int, Ly: int) -> tuple[np.ndarray, np.ndarray]:
+    g = make_grid(Lx, Ly)
+    viable = np.flatnonzero(g.viable)
+    return g.reach_steps()[viable][:, : g.n_cells], TiledReach.build(Lx, Ly).steps(
+        viable[:, None], np.arange(g.n_cells)[None, :]
+    )
+
+
+@pytest.mark.parametrize(
+    "Lx, Ly",
+    [(12, 12), (13, 21), (25, 12), (30, 26), (14, 33)],
+)
+def test_tiled_reach_equals_the_dense_table_on_every_pair(Lx, Ly):
+    dense, tiled = _all_pairs(Lx, Ly)
+    assert (dense == UNREACHABLE).any()  # corners: some pairs are unreachable
+    np.testing.assert_array_equal(tiled, dense)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("Lx, Ly", [(40, 37), (15, 60)])
+def test_tiled_reach_equals_the_dense_table_on_larger_grids(Lx, Ly):
+    dense, tiled = _all_pairs(Lx, Ly)
+    np.testing.assert_array_equal(tiled, dense)
+
+
+def test_reflections_map_orientations_consistently():
+    o = np.arange(8)
+    np.testing.assert_array_equal(DX[mirror_x(o)], -DX)
+    np.testing.assert_array_equal(DY[mirror_x(o)], DY)
+    np.testing.assert_array_equal(DY[mirror_y(o)], -DY)
+    np.testing.assert_array_equal(DX[mirror_y(o)], DX)
+    np.testing.assert_array_equal(DX[transpose_o(o)], DY)
+    np.testing.assert_array_equal(DY[transpose_o(o)], DX)
+
+
+def test_sentinels_are_unreachable_and_exert_no_force():
+    g = make_grid(16, 14)
+    r = TiledReach.build(16, 14)
+    s = g.state(8, 7, 0)
+    steps = r.steps(np.array([s, g.sentinel, s]), np.array([g.n_cells, 3, 40]))
+    assert steps[0] == UNREACHABLE and steps[1] == UNREACHABLE
+    assert steps[2] == g.reach_steps()[s, 40]
+    f = r.force(np.array([g.sentinel]), np.array([3]))
+    assert f[0] == 0.0
+
+
+def test_tables_grow_with_the_sides_not_the_area():
+    small, large = TiledReach.build(20, 20), TiledReach.build(40, 40)
+    # doubling both sides: 4x the area; the side-only tables grow ~4x (offset x depth),
+    # the dense table would grow 16x
+    assert large.nbytes < 5 * small.nbytes
+    g = make_grid(40, 40)
+    assert large.nbytes < g.n_states * g.n_cells * 2 / 10
+
+
+def test_auto_mode_is_dense_on_small_grids_and_tiled_on_large():
+    assert isinstance(reach_for(20, 20), DenseReach)
+    assert isinstance(reach_for(3 * BAND + 30, 3 * BAND + 30), TiledReach)
+    with pytest.raises(ValueError, match="reach mode"):
+        reach_for(21, 21, "sparse")
+
+
+def test_force_cutoff_drops_exactly_the_far_vehicles():
+    g = make_grid(30, 30)
+    r = TiledReach.build(30, 30)
+    rng = np.random.default_rng(3)
+    others = rng.choice(np.flatnonzero(g.viable), size=(2, 12))
+    cells = rng.integers(0, g.n_cells + 1, size=(2, 12, 13))
+    exact = r.force_pairs(others, cells, 1.0)
+    cut = r.force_pairs(others, cells, 1.0, cutoff=6)
+    l = r.steps(others[:, :, None, None], cells[:, None])
+    np.testing.assert_array_equal(cut, np.where(l <= 6, exact, 0.0))
+    assert (cut > 0).any() and (cut < exact).any()
+    dense = DenseReach(Lx=30, Ly=30, table=g.reach_steps())
+    np.testing.assert_array_equal(dense.force_pairs(others, cells, 1.0, cutoff=6), cut)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_planner_on_tiled_reach_makes_the_oracle_decisions(seed):
+    # 32x28 is beyond the dense size: the tiled lookups are in use; 8 UAVs start on the
+    # south edge, the east and west ones in the corners' reach
+    s = from_dict({"Lx": 32, "Ly": 28, "N": 8, "targets": 45, "M": 11, "T_f": 30}, preset("paper"))
+    assert isinstance(make_grid(32, 28).reach(), TiledReach)
+    fast = run_batch(s, "cooperative", [0], seed=seed, record_paths=True)
+    oracle = run_reference(s, "cooperative", 0, seed=seed)
+    np.testing.assert_array_equal(fast.paths, oracle.paths)
+    np.testing.assert_array_equal(fast.found, oracle.found)
+
+
+def test_planner_with_cutoff_makes_the_oracle_decisions():
+    s = from_dict({"Lx": 32, "Ly": 28, "N": 8, "targets": 45, "M": 11, "T_f": 25}, preset("paper"))
+    fast = run_batch(s, "cooperative:force_cutoff=5", [0], seed=4, record_paths=True)
+    oracle = run_reference(s, "cooperative:force_cutoff=5", 0, seed=4)
+    exact = run_batch(s, "cooperative", [0], seed=4, record_paths=True)
+    np.testing.assert_array_equal(fast.paths, oracle.paths)
+    assert not np.array_equal(fast.paths, exact.paths)  # the cut-off does change decisions
+
+
+def test_paper_experiment_is_identical_on_tiled_and_dense_reach(monkeypatch):
+    s = from_dict({"T_f": 60}, preset("paper"))
+    dense = run_batch(s, "cooperative", range(6), record_paths=True)
+    monkeypatch.setattr(reach_mod, "DENSE_MAX_ENTRIES", 0)
+    reach_mod.reach_for.cache_clear()
+    try:
+        assert isinstance(make_grid(20, 20).reach(), TiledReach)
+        tiled = run_batch(s, "cooperative", range(6), record_paths=True)
+    finally:
+        reach_mod.reach_for.cache_clear()
+    np.testing.assert_array_equal(tiled.paths, dense.paths)
+    np.testing.assert_array_equal(tiled.uncertainty, dense.uncertainty)
