@@ -72,10 +72,18 @@ class DirectRun:
         ses.decide(self.keys[:, t])
         cells = ses.advance()  # (R, N) the cells just entered
         alive = ses.fleet.alive
-        for i in range(ses.N):  # scans of one cell are applied one after another
-            live = np.flatnonzero(alive[:, i])
-            c = cells[live, i]
-            ses.scan(i, live, c, self.sensor.read(self.is_target[live, c], self.u_sensor[live, t, i]))
+        run_of = np.broadcast_to(np.arange(cells.shape[0])[:, None], cells.shape)
+        readings = self.sensor.read(np.take_along_axis(self.is_target, cells, axis=1), self.u_sensor[:, t])
+        # scans of one cell are applied one after another, in UAV order: the k-th live UAV
+        # in a cell of a run scans in round k, and each round is one vectorised update
+        same = (cells[:, :, None] == cells[:, None, :]) & alive[:, None, :]
+        rank = np.tril(same, k=-1).sum(axis=2)  # live UAVs before i in i's cell
+        for k in range(int(rank[alive].max(initial=-1)) + 1):
+            r, i = np.nonzero(alive & (rank == k))
+            ses.maps.apply_scan(
+                run_of[r, i], cells[r, i], readings[r, i], ses.params.pc, ses.params.pf,
+                ses.params.theta, ses.confirm,
+            )
         k_here = np.take_along_axis(ses.maps.threat, cells, axis=1)
         ses.lose(alive & (self.u_threat[:, t] < k_here))
 

@@ -248,7 +248,8 @@ class DenseReach(Reach):
     def steps(self, states, cells):
         return self.table[states, cells]
 
-    def force(self, states, cells, offset: float = 1.0, cutoff: int = 0):
+    def force_table(self, offset: float = 1.0, cutoff: int = 0) -> np.ndarray:
+        """``force(s, c)`` for all pairs, cached per (offset, cutoff)."""
         f = self._force.get((offset, cutoff))
         if f is None:
             if cutoff:
@@ -256,10 +257,14 @@ class DenseReach(Reach):
             else:
                 f = make_grid(self.Lx, self.Ly).force_table(offset)
             self._force[offset, cutoff] = f
-        return f[states, cells]
+        return f
+
+    def force(self, states, cells, offset: float = 1.0, cutoff: int = 0):
+        return self.force_table(offset, cutoff)[states, cells]
 
     def force_pairs(self, others, cells, offset, cutoff: int = 0):
-        return self.force(others[:, :, None, None], cells[:, None, :, :], offset, cutoff)
+        flat = self.force_table(offset, cutoff).reshape(-1)  # one flat take is the fastest
+        return flat.take(others[:, :, None, None] * (self.Lx * self.Ly + 1) + cells[:, None])
 
     @property
     def nbytes(self) -> int:
