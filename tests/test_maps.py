@@ -93,3 +93,17 @@ def test_residual_uncertainty_starts_at_one_and_falls_with_scans():
     assert uncertainty(maps.certainty)[0] == 1.0
     _scan(maps, 0, False, "sticky")
     assert uncertainty(maps.certainty)[0] == pytest.approx(3.5 / 4)
+
+
+@pytest.mark.parametrize("metric", ["chebyshev", "euclidean"])
+@pytest.mark.parametrize("phi", [0.0, 1.5, 2.0, 3.0])
+def test_threat_map_equals_eq3_over_the_whole_grid(metric, phi):
+    rng = np.random.default_rng(7)
+    Lx, Ly = 30, 17
+    threats = rng.choice(Lx * Ly, size=25, replace=False)
+    pk = rng.uniform(0.1, 0.6, size=25)
+    survive = np.ones(Lx * Ly)
+    for c, p in zip(threats, pk):
+        ty, tx = divmod(int(c), Lx)
+        survive[attack_region(Lx, Ly, tx, ty, phi, metric)] *= 1.0 - p
+    np.testing.assert_array_equal(threat_map(Lx, Ly, threats, pk, phi, metric), 1.0 - survive)

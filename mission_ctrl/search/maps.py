@@ -67,11 +67,16 @@ def threat_map(
     """
     threats = np.asarray(threats, dtype=np.int64).reshape(-1)
     pk = np.broadcast_to(np.asarray(pkill, dtype=float), threats.shape)
-    survive = np.ones(Lx * Ly)
+    survive = np.ones((Ly, Lx))
+    r = int(np.floor(phi))
     for c, p in zip(threats, pk):
         ty, tx = divmod(int(c), Lx)
-        survive[attack_region(Lx, Ly, tx, ty, phi, metric)] *= 1.0 - p
-    return 1.0 - survive
+        # the region lies in the (2r+1)-square around the threat: work on that window only
+        x0, y0 = max(tx - r, 0), max(ty - r, 0)
+        x1, y1 = min(tx + r + 1, Lx), min(ty + r + 1, Ly)
+        region = attack_region(x1 - x0, y1 - y0, tx - x0, ty - y0, phi, metric)
+        survive[y0:y1, x0:x1][region.reshape(y1 - y0, x1 - x0)] *= 1.0 - p
+    return 1.0 - survive.reshape(-1)
 
 
 def uncertainty(chi: np.ndarray, chi0: np.ndarray | float = 0.0) -> np.ndarray:

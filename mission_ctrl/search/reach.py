@@ -360,31 +360,35 @@ class TiledReach(Reach):
         )
 
     def steps(self, states, cells):
-        states, cells = np.broadcast_arrays(np.asarray(states), np.asarray(cells))
-        shape = states.shape
-        s = states.reshape(-1).astype(np.int64)
-        c = cells.reshape(-1).astype(np.int64)
-        Lx, Ly = self.Lx, self.Ly
+        states = np.asarray(states, dtype=np.int64)
+        cells = np.asarray(cells, dtype=np.int64)
+        shape = np.broadcast_shapes(states.shape, cells.shape)
+        Lx, Ly, B = self.Lx, self.Ly, BAND
         S, C = Lx * Ly * N_ORIENT, Lx * Ly
-        valid = (s < S) & (c < C)
-        s = np.where(valid, s, 0)
-        c = np.where(valid, c, 0)
-        o = s & 7
-        xs, ys = (s >> 3) % Lx, (s >> 3) // Lx
+        # decode each side at its own (unbroadcast) shape; only sums are full size
+        s_ok, c_ok = states < S, cells < C
+        s = np.where(s_ok, states, 0)
+        c = np.where(c_ok, cells, 0)
+        xs, ys, o = (s >> 3) % Lx, (s >> 3) // Lx, s & 7
         xc, yc = c % Lx, c // Lx
-        out = self.free[o, yc - ys + Ly - 1, xc - xs + Lx - 1].astype(np.int64)
-        B = BAND
-        far = Lx - B, Ly - B
-        ns = np.stack((xs < B, xs >= far[0], ys < B, ys >= far[1]))
-        nc = np.stack((xc < B, xc >= far[0], yc < B, yc >= far[1]))
-        touch = ns.any(axis=0) | nc.any(axis=0)
-        idx = np.flatnonzero(touch & valid)
+        W = 2 * Lx - 1
+        src = o * ((2 * Ly - 1) * W) + (Ly - 1 - ys) * W + (Lx - 1 - xs)
+        out = self.free.reshape(-1).take(src + (yc * W + xc))
+        near_s = (xs < B) | (xs >= Lx - B) | (ys < B) | (ys >= Ly - B)
+        near_c = (xc < B) | (xc >= Lx - B) | (yc < B) | (yc >= Ly - B)
+        idx = np.flatnonzero(np.broadcast_to(near_s, shape) | near_c)
         if idx.size:
-            out[idx] = self._near_edges(
-                o[idx], xs[idx], ys[idx], xc[idx], yc[idx], ns[:, idx], nc[:, idx], out[idx]
-            )
-        out[~valid] = UNREACHABLE
-        return np.minimum(out, UNREACHABLE).astype(np.uint16).reshape(shape)
+            ks = np.broadcast_to(s, shape).flat[idx]
+            kc = np.broadcast_to(c, shape).flat[idx]
+            xs_, ys_, o_ = (ks >> 3) % Lx, (ks >> 3) // Lx, ks & 7
+            xc_, yc_ = kc % Lx, kc // Lx
+            ns = np.stack((xs_ < B, xs_ >= Lx - B, ys_ < B, ys_ >= Ly - B))
+            nc = np.stack((xc_ < B, xc_ >= Lx - B, yc_ < B, yc_ >= Ly - B))
+            fixed = self._near_edges(o_, xs_, ys_, xc_, yc_, ns, nc, out.flat[idx].astype(np.int64))
+            out.flat[idx] = np.minimum(fixed, UNREACHABLE)
+        if not (s_ok.all() and c_ok.all()):
+            out[~(s_ok & c_ok)] = UNREACHABLE
+        return out
 
     def _near_edges(self, o, xs, ys, xc, yc, ns, nc, free):
         Lx, Ly = self.Lx, self.Ly
