@@ -170,3 +170,19 @@ def test_deciding_for_some_vehicles_gives_their_rows_of_the_whole_decision():
     v_full = decision_values(g, params, maps, committed, alive, 5)
     v_part = decision_values(g, params, maps, committed, alive, 5, who)
     np.testing.assert_array_equal(v_part, v_full[:, who])
+
+
+@pytest.mark.parametrize("T", [1, 3, 6])
+def test_tree_cells_are_the_cells_of_the_look_ahead_nodes(T):
+    from mission_ctrl.search.planner import look_ahead_tree, tree_cells
+
+    g = make_grid(20, 20)
+    states = np.flatnonzero(g.viable)[None, :]  # every viable state, edges and corners
+    nodes = np.concatenate(look_ahead_tree(g, states, T), axis=-1)
+    node_cell, dx, dy = tree_cells(T)
+    o, c = states % 8, states // 8
+    x = (c % 20)[..., None] + np.take_along_axis(dx[o], node_cell[o], axis=-1)
+    y = (c // 20)[..., None] + np.take_along_axis(dy[o], node_cell[o], axis=-1)
+    possible = nodes != g.sentinel
+    assert possible.any() and (~possible).any()
+    np.testing.assert_array_equal((y * 20 + x)[possible], g.cell_of[nodes][possible])

@@ -19,10 +19,11 @@ whatever transport carries it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
-from .grid import Grid
+from .grid import DX, DY, N_ORIENT, Grid
 from .maps import SearchMaps, beta
 from .rewards import (
     exploration_reward,
@@ -95,6 +96,42 @@ def look_ahead_tree(grid: Grid, committed: np.ndarray, T: int) -> list[np.ndarra
     return levels
 
 
+@lru_cache(maxsize=16)
+def tree_cells(T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the look-ahead tree's nodes lie, relative to the committed cell.
+
+    For each committed orientation o: ``node_cell[o, q]`` indexes the distinct cell offsets
+    ``(dx[o, u], dy[o, u])`` of node q (nodes in :func:`look_ahead_tree` order). Many paths
+    cross the same cells (39 nodes on at most 23 cells at T = 3; 1092 on at most 120 at
+    T = 6), so
+    rewards and forces are computed once per distinct cell.
+    """
+    per_o = []
+    for o in range(N_ORIENT):
+        heading = np.array([o])
+        x = np.zeros(1, dtype=np.int64)
+        y = np.zeros(1, dtype=np.int64)
+        xs, ys = [], []
+        for _ in range(T):
+            heading = ((heading[:, None] + np.array([-1, 0, 1])) % N_ORIENT).reshape(-1)
+            x = np.repeat(x, 3) + DX[heading]
+            y = np.repeat(y, 3) + DY[heading]
+            xs.append(x)
+            ys.append(y)
+        offsets = np.stack((np.concatenate(xs), np.concatenate(ys)), axis=1)
+        uniq, inverse = np.unique(offsets, axis=0, return_inverse=True)
+        per_o.append((uniq, inverse.reshape(-1)))
+    U = max(len(u) for u, _ in per_o)
+    dx = np.zeros((N_ORIENT, U), dtype=np.int64)
+    dy = np.zeros((N_ORIENT, U), dtype=np.int64)
+    node_cell = np.stack([inv for _, inv in per_o])
+    for o, (uniq, _) in enumerate(per_o):
+        dx[o, : len(uniq)], dy[o, : len(uniq)] = uniq[:, 0], uniq[:, 1]
+    for a in (dx, dy, node_cell):
+        a.setflags(write=False)
+    return node_cell, dx, dy
+
+
 def decision_values(
     grid: Grid,
     params: PlannerParams,
@@ -131,20 +168,31 @@ def decision_values(
 
     levels = look_ahead_tree(grid, mine, p.T)
     sizes = [lv.shape[-1] for lv in levels]
-    cells = grid.cell_of[np.concatenate(levels, axis=-1)]  # (R, N, Q)
+    possible = np.concatenate(levels, axis=-1) != grid.sentinel  # (R, N, Q)
+    # the distinct cells of each tree (the sentinel cell where off the grid)
+    node_cell, dx, dy = tree_cells(p.T)
+    o = mine % N_ORIENT
+    x = (mine // N_ORIENT) % grid.Lx
+    y = (mine // N_ORIENT) // grid.Lx
+    ux, uy = x[..., None] + dx[o], y[..., None] + dy[o]  # (R, N, U)
+    inside = (ux >= 0) & (ux < grid.Lx) & (uy >= 0) & (uy < grid.Ly)
+    cells = np.where(inside, uy * grid.Lx + ux, C)
     rr = np.arange(R)[:, None, None]
-    g = base[rr, cells]
+    g_cell = base[rr, cells]
     if p.w_c != 0.0:
-        g -= p.w_c * rivaling_force(
+        g_cell -= p.w_c * rivaling_force(
             grid.reach(), p.force_offset, committed, alive, cells, who, cutoff=p.force_cutoff
         )
-    s = survive[rr, cells]
+    nodes = node_cell[o]  # (R, N, Q): each node's cell among the distinct ones
+    g = np.where(possible, np.take_along_axis(g_cell, nodes, axis=-1), -np.inf)
+    s = np.where(possible, np.take_along_axis(survive[rr, cells], nodes, axis=-1), 1.0)
     bounds = np.cumsum([0] + sizes)
     lo, hi = bounds[-2], bounds[-1]
     V = g[..., lo:hi] + s[..., lo:hi] * terminal[:, None, None]
     for m in range(p.T - 2, -1, -1):
         lo, hi = bounds[m], bounds[m + 1]
-        best_child = V.reshape(R, N, hi - lo, 3).max(axis=-1)
+        kids = V.reshape(R, N, hi - lo, 3)
+        best_child = np.maximum(np.maximum(kids[..., 0], kids[..., 1]), kids[..., 2])
         V = g[..., lo:hi] + s[..., lo:hi] * best_child
     return V
 
