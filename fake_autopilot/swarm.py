@@ -49,6 +49,9 @@ class Swarm:
         self.speedup = speedup
         self.tick_period = 1.0 / tick_hz
         self.lock = threading.RLock()
+        # notified (lock held) after every round of the I/O thread: a world that waits for
+        # the vehicles to hear something waits on this instead of polling
+        self.served = threading.Condition(self.lock)
         self.vehicles: list[Vehicle] = []
         self._callbacks: list[TickCallback] = []
         self._thread: threading.Thread | None = None
@@ -199,6 +202,7 @@ class Swarm:
                         self._advance((now - last) * self.speedup)
                         last = now
                         next_tick = max(next_tick + self.tick_period, now)
+                    self.served.notify_all()
                 self.busy_s += time.monotonic() - t0
         except BaseException as e:  # keep the failure for the owner to see
             self.error = e

@@ -55,6 +55,10 @@ class VehicleConfig:
     scan_retry_s: float = 0.2  # first repeat of an unacknowledged scan (wall s) ...
     scan_retry_max_s: float = 0.5  # ... doubling up to this; small, as repeats are cheap
     max_dt: float = 0.1  # largest physics sub-step, simulated seconds
+    # periodic heartbeats (autopilot and payload, 1 Hz of simulated time) at most this often
+    # in wall time; 0: no limit. A lockstep clock that runs at tens of times real time
+    # would otherwise beat tens of times a second. Beats on events are never held back.
+    heartbeat_min_wall_s: float = 0.0
 
     def validate(self) -> None:
         if not 1 <= self.sysid <= 255:
@@ -74,6 +78,8 @@ class VehicleConfig:
             raise ValueError("scan retry times must satisfy 0 < scan_retry_s <= scan_retry_max_s")
         if not 0 < self.max_dt <= 1.0:
             raise ValueError("max_dt must be in (0, 1]")
+        if not 0 <= self.heartbeat_min_wall_s <= 1.0:
+            raise ValueError("heartbeat_min_wall_s must be in [0, 1]")
         self.faults.validate()
 
 

@@ -215,6 +215,7 @@ class SearchController:
         self.late = 0
         self.lost_reasons: dict[int, str] = {}
         self.ignored_scans = 0
+        self._centres: dict[tuple[int, int], tuple[float, float]] = {}  # cell -> lat, lon
 
     # -- helpers ---------------------------------------------------------------------------
     def _collect(self) -> None:
@@ -229,11 +230,18 @@ class SearchController:
         x, y, _ = self.session.grid.decode(state)
         return x, y
 
+    def _centre(self, x: int, y: int) -> tuple[float, float]:
+        """Latitude, longitude of a cell's centre (the geodesy once per cell)."""
+        c = self._centres.get((x, y))
+        if c is None:
+            lat, lon = self.geo.cell_center(x, y)
+            c = self._centres[x, y] = (float(lat), float(lon))
+        return c
+
     def _send_state(self, i: int, state: int) -> None:
-        x, y = self._cell(state)
-        lat, lon = self.geo.cell_center(x, y)
+        lat, lon = self._centre(*self._cell(state))
         # a waypoint must get through: retry until acknowledged or the vehicle is lost
-        self.link.start(action.reposition(self.sysids[i], float(lat), float(lon), self.geo.altitude,
+        self.link.start(action.reposition(self.sysids[i], lat, lon, self.geo.altitude,
                                           timeout=self.cfg.command_timeout, retries=10_000))
 
     def _alive(self) -> np.ndarray:

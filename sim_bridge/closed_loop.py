@@ -44,7 +44,17 @@ from .world import Outcomes, World
 DT = 0.1  # s of simulated time per physics step of the lockstep world
 SETUP_SPEEDUP = 5.0  # clock rate until every vehicle is airborne: arming and takeoff
 # exchanges happen in wall time, and ArduPilot disarms 10 s (simulated) after arming
-WAIT_POLL = 0.0005  # s between checks while the world waits for the ground
+WAIT_POLL = 0.05  # s: longest sleep while the world waits for the ground (it is woken
+# by the vehicles' I/O thread whenever they heard something)
+# A lockstep clock runs at tens of times real time while the vehicles fly (about 40x with
+# 100 vehicles, faster with fewer), and everything periodic is in simulated time: without
+# these the ground would parse some 25 messages per vehicle and step, of which it needs 2
+# (the scan and the waypoint's ack). Telemetry rates are scaled down (positions at 0.1 Hz
+# of simulated time during the search, a few per wall second) and heartbeats kept to at
+# most 5 per wall second per component (every event still beats at once: arming, modes,
+# the shot-down vehicle's last word).
+LOCKSTEP_STREAM_SCALE = 0.1
+LOCKSTEP_HEARTBEAT_S = 0.2
 
 
 def at_target(v: Vehicle, radius: float) -> bool:
@@ -128,28 +138,36 @@ class LockstepWorld:
         return (math.hypot(float(gx) - cx, float(gy) - cy) <= self.radius
                 and abs(v.state.up - self.geo.altitude) <= 1.5)
 
-    def _cell(self, v: Vehicle) -> tuple[int, int]:
-        x, y = self.geo.cell_of(*v.latlon())
-        return int(x), int(y)
+    def _cells(self, live: list[int]) -> dict[int, tuple[int, int]]:
+        """The cell each of ``live`` is over (one geodetic conversion for all)."""
+        if not live:
+            return {}
+        lat, lon = np.array([self.vehicles[i].latlon() for i in live], float).T
+        xs, ys = self.geo.cell_of(lat, lon)
+        return {i: (int(x), int(y)) for i, x, y in zip(live, xs, ys)}
 
     # -- waiting ---------------------------------------------------------------------------
     def _wait(self, ok: Callable[[int], bool], what: str) -> None:
         """Until ``ok(i)`` for every live vehicle; one that keeps the world waiting longer
-        than the timeout (its link is dead, its ground is gone) is left behind."""
+        than the timeout (its link is dead, its ground is gone) is left behind.
+
+        Woken by the vehicles' I/O thread each time it has served their links, the only
+        place where what the world waits for (an ack, a waypoint) can change."""
         deadline = time.monotonic() + self.wait_timeout
-        while True:
-            with self.swarm.lock:
-                waiting = [i for i in self._live() if not ok(i)]
-            if not waiting:
-                return
-            if self.stop.is_set():
-                raise WorldError("stopped")
-            if time.monotonic() > deadline:
-                for i in waiting:
-                    self.gone.add(i)
-                    self.state.abandoned.append((self.state.step, i, f"no answer: {what}"))
-                return
-            time.sleep(WAIT_POLL)
+        with self.swarm.lock:
+            waiting = self._live()
+            while True:
+                waiting = [i for i in waiting if self.vehicles[i].alive and not ok(i)]
+                if not waiting:
+                    return
+                if self.stop.is_set():
+                    raise WorldError("stopped")
+                if time.monotonic() > deadline:
+                    for i in waiting:
+                        self.gone.add(i)
+                        self.state.abandoned.append((self.state.step, i, f"no answer: {what}"))
+                    return
+                self.swarm.served.wait(WAIT_POLL)
 
     def _fly_until(self, cond: Callable[[], bool], what: str, max_sim_s: float = 600.0,
                    speedup: float | None = None) -> None:
@@ -197,7 +215,7 @@ class LockstepWorld:
                 # the waypoints held now are this step's: the next ones cannot come before
                 # the ground has these scans
                 held = {i: self._target(self.vehicles[i]) for i in live}
-                cells = {i: self._cell(self.vehicles[i]) for i in live}
+                cells = self._cells(live)
                 for i in live:  # scans in vehicle order
                     x, y = cells[i]
                     c = y * s.Lx + x
@@ -353,6 +371,7 @@ def run_mavlink(
                 sysid=sysid, autopilot=opts.autopilot, vehicle=opts.vehicle,
                 endpoint=f"udpout:127.0.0.1:{ports[i]}", home=(float(lat), float(lon), geo.alt0),
                 heading_deg=float(geo.yaw(o)), scan_retry_s=retry, scan_retry_max_s=max(retry, 0.5),
+                heartbeat_min_wall_s=LOCKSTEP_HEARTBEAT_S if opts.lockstep else 0.0,
                 faults=replace(faults, seed=seed * 1000 + i, outages=(
                     ((opts.silence[i], 1e12),) if i in opts.silence else ())),
             )))
@@ -368,7 +387,8 @@ def run_mavlink(
     keys = tie_keys(seed, 0, s.T_f, N)
     # telemetry rates are in simulated time: scale them so that a fast clock does not
     # flood the ground (it needs positions only to see the vehicles reach their start)
-    scale = 1.0 if lockstep or bridge else min(1.0, 10.0 / opts.speedup)
+    scale = (LOCKSTEP_STREAM_SCALE if lockstep else 1.0 if bridge
+             else min(1.0, 10.0 / opts.speedup))
     # an external world watches the vehicles' positions to make their scans: keep them fast
     cfg = ControlConfig(strict=lockstep, step_timeout=opts.step_timeout, stream_scale=scale,
                         slow_search_telemetry=bridge is None,

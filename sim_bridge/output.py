@@ -189,15 +189,19 @@ def write_flown_paths(
     from pymavlink import mavutil
 
     from mission_ctrl.plans import grid_search_plan, search_features, write_geojson, write_plan, write_waypoints
+    from mission_ctrl.plans.geometry import search_area_fence, threat_fences
 
     mav = mavutil.mavlink
     geo = scenario.geo()
     firmware = mav.MAV_AUTOPILOT_PX4 if autopilot == "px4" else mav.MAV_AUTOPILOT_ARDUPILOTMEGA
     threats = [int(c) for c in threats]
     written = []
+    # every vehicle's plan has the same fence: its polygons are computed once
+    fence = [search_area_fence(geo), *threat_fences(geo, threats, scenario.phi, scenario.attack_metric)]
     for i, cells in enumerate(paths):
         plan = grid_search_plan(geo, [int(c) for c in cells], threats=threats, phi=scenario.phi,
-                                metric=scenario.attack_metric, firmware_type=firmware)
+                                metric=scenario.attack_metric, firmware_type=firmware,
+                                fence=False, polygons=list(fence))
         if "plan" in formats:
             written.append(write_plan(plan, Path(out) / f"vehicle-{i + 1}.plan"))
         if "waypoints" in formats:

@@ -2,7 +2,8 @@
 
 The period is one second of simulated time, but never longer than one second of wall
 time, so a lockstep run paused between steps still looks alive to ground stations
-(MAVSDK drops a system 3 s after its last component-1 heartbeat).
+(MAVSDK drops a system 3 s after its last component-1 heartbeat); with
+``VehicleConfig.heartbeat_min_wall_s`` it is also never shorter than that in wall time.
 """
 
 from __future__ import annotations
@@ -45,6 +46,9 @@ class HeartbeatService(Service):
 
     def tick(self) -> None:
         if self.v.sim_time >= self.next_sim:
+            gap = self.v.config.heartbeat_min_wall_s
+            if gap and time.monotonic() - self.last_wall < gap:
+                return  # beat again once the wall-clock floor has passed
             self.send_now()
 
     def wall_tick(self, now: float) -> None:

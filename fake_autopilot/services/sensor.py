@@ -148,6 +148,9 @@ class SensorComponent(Service):
             for r in self.hook(self.v, self.v.last_dt) or ():
                 self._report(r.cell_x, r.cell_y, r.detection, r.value, r.step)
         if self.v.sim_time >= self.next_hb_sim:
+            gap = self.v.config.heartbeat_min_wall_s
+            if gap and time.monotonic() - self.last_hb_wall < gap:
+                return  # as the autopilot's heartbeat: not faster than the wall-clock floor
             self._beat()
 
     def _beat(self) -> None:

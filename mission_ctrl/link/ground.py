@@ -50,6 +50,10 @@ class GroundLink:
         self.vehicles: dict[int, VehicleState] = {s: VehicleState(s) for s in (team or ())}
         self.transactions: list[Transaction] = []
         self.queued: list[Transaction] = []  # waiting for a running one with the same key
+        # indexes of the two lists, rebuilt when they change: with a hundred vehicles a
+        # message must not visit every running transaction, nor a start every key
+        self._by_sysid: dict[int, list[Transaction]] | None = None
+        self._keys: set | None = None
         self.scans = ScanReceiver()
         self.on_scan = on_scan
         self.new_scans: list[Scan] = []
@@ -74,15 +78,36 @@ class GroundLink:
     def send(self, msg: Any, sysid: int | None = None) -> bool:
         return self.transport.send(msg, sysid)
 
+    def _changed(self) -> None:
+        self._by_sysid = self._keys = None
+
+    def _busy_keys(self) -> set:
+        """Keys of every transaction running or queued."""
+        if self._keys is None:
+            self._keys = {t.key for t in self.transactions + self.queued} - {None}
+        return self._keys
+
+    def _running(self, sysid: int) -> list[Transaction]:
+        if self._by_sysid is None:
+            self._by_sysid = {}
+            for t in self.transactions:
+                self._by_sysid.setdefault(t.sysid, []).append(t)
+        return self._by_sysid.get(sysid, [])
+
     def start(self, tx: Transaction) -> Transaction:
         """Begin a transaction (or queue it behind one with the same key)."""
-        if tx.key is not None and any(t.key == tx.key for t in self.transactions + self.queued):
+        key = tx.key
+        if key is not None and key in self._busy_keys():
             tx.link = self
             self.queued.append(tx)
             return tx
         tx.attach(self, self.clock())
         if not tx.done:
             self.transactions.append(tx)
+            if self._keys is not None and key is not None:
+                self._keys.add(key)
+            if self._by_sysid is not None:
+                self._by_sysid.setdefault(tx.sysid, []).append(tx)
         return tx
 
     def _start_queued(self) -> None:
@@ -98,6 +123,7 @@ class GroundLink:
                 tx.attach(self, self.clock())
                 if not tx.done:
                     self.transactions.append(tx)
+        self._changed()
 
     # the loop
     def pump(self, timeout: float = 0.02) -> list[Any]:
@@ -109,7 +135,10 @@ class GroundLink:
         for tx in list(self.transactions):
             if not tx.done:
                 tx.tick(now)
+        n = len(self.transactions)
         self.transactions = [tx for tx in self.transactions if not tx.done]
+        if len(self.transactions) != n:
+            self._changed()
         if self.queued:
             self._start_queued()
         if now >= self._next_heartbeat:
@@ -137,8 +166,8 @@ class GroundLink:
                 self.new_scans.append(scan)
                 if self.on_scan is not None:
                     self.on_scan(scan)
-        for tx in self.transactions:
-            if tx.sysid == sysid and not tx.done:
+        for tx in self._running(sysid):
+            if not tx.done:
                 tx.handle(m, now)
         for fn in self.listeners:
             fn(m)
@@ -163,6 +192,7 @@ class GroundLink:
                     self.transactions.remove(tx)
                 if tx in self.queued:
                     self.queued.remove(tx)
+                self._changed()
         return list(txs)
 
     def run_one(self, tx: Transaction, timeout: float = 30.0) -> Any:
