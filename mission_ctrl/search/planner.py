@@ -177,15 +177,17 @@ def decision_values(
     ux, uy = x[..., None] + dx[o], y[..., None] + dy[o]  # (R, N, U)
     inside = (ux >= 0) & (ux < grid.Lx) & (uy >= 0) & (uy < grid.Ly)
     cells = np.where(inside, uy * grid.Lx + ux, C)
-    rr = np.arange(R)[:, None, None]
-    g_cell = base[rr, cells]
+    at = cells + (np.arange(R) * (C + 1))[:, None, None]  # flat index into (R, C + 1) maps
+    g_cell = base.reshape(-1).take(at)
     if p.w_c != 0.0:
         g_cell -= p.w_c * rivaling_force(
             grid.reach(), p.force_offset, committed, alive, cells, who, cutoff=p.force_cutoff
         )
-    nodes = node_cell[o]  # (R, N, Q): each node's cell among the distinct ones
-    g = np.where(possible, np.take_along_axis(g_cell, nodes, axis=-1), -np.inf)
-    s = np.where(possible, np.take_along_axis(survive[rr, cells], nodes, axis=-1), 1.0)
+    # each node's cell among the distinct ones, as a flat index into (R, N, U)
+    U = cells.shape[-1]
+    nodes = node_cell[o] + (np.arange(R * N) * U).reshape(R, N, 1)
+    g = np.where(possible, g_cell.reshape(-1).take(nodes), -np.inf)
+    s = np.where(possible, survive.reshape(-1).take(at).reshape(-1).take(nodes), 1.0)
     bounds = np.cumsum([0] + sizes)
     lo, hi = bounds[-2], bounds[-1]
     V = g[..., lo:hi] + s[..., lo:hi] * terminal[:, None, None]
