@@ -55,6 +55,24 @@ def test_full_250_step_lockstep_run_equals_the_direct_run(tmp_path):
     assert summary["late_decisions"] == 0
 
 
+@pytest.mark.timeout(120)
+def test_a_hundred_vehicles_over_a_100x100_grid_in_lockstep_equal_the_direct_run(tmp_path):
+    """Fleet scale in one process: 100 fake autopilots, each on its own loopback port."""
+    s = sc.apply_sets(sc.preset("paper"), ["N=100", "Lx=100", "Ly=100", "targets=500", "M=125",
+                                           "T_f=4", "pkill=0.5"])  # deaths at once
+    summary, got = fly(tmp_path, "fleet", s, "cooperative", 3, wait_timeout=20.0,
+                       step_timeout=20.0)
+    assert summary["error"] is None and summary["world"]["left_behind"] == []
+    assert [int(r[0]) for r in got[1:]] == list(range(5))
+    assert got == direct(tmp_path, s, "cooperative", 3)
+    assert summary["world"]["kills"], "pkill 0.5 over 125 threats should shoot someone down"
+    assert sum(v["alive"] for v in summary["vehicles"]) == int(got[-1][5])
+    # the ground hears what it needs, not a flood: about 120 messages per vehicle in all
+    # here (setup included), where telemetry and heartbeats at the lockstep clock's pace
+    # made more than 500
+    assert summary["link"]["received"] < 100 * 300
+
+
 @pytest.mark.slow
 def test_twenty_percent_loss_and_latency_change_nothing(tmp_path):
     s = sc.apply_sets(sc.preset("paper"), ["T_f=25", "pkill=0.4"])
