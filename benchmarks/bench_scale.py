@@ -1,7 +1,7 @@
 """Time per step against team size and grid size, on one core; peak memory; the baseline.
 
     python benchmarks/bench_scale.py [--sizes 20,100,200,500] [--teams 5,20,100,500]
-        [--steps 12] [--T 3] [--baseline-budget 60] [--json FILE]
+        [--steps 12] [--T 3] [--baseline-budget 60] [--cutoff 10] [--json FILE]
 
 For every grid L x L and team size N: the cooperative strategy (T = 3) on one run, the
 paper's densities of targets (1 in 20 cells) and threats (1 in 80), UAVs spread along the
@@ -12,6 +12,7 @@ process; 100 UAVs on 200x200 also get a process of their own, whose peak residen
 reported apart) is taken before the baseline runs, for the memory bound. The baseline is the straightforward planner
 (:mod:`mission_ctrl.search.reference`, breadth-first search for every l_j at every step)
 deciding the same step from the same maps, where its estimated time fits the budget.
+Teams of 100 or more are also timed with the optional force cut-off, for what it buys.
 """
 
 from __future__ import annotations
@@ -42,7 +43,9 @@ def _scenario(L: int, N: int, T: int, T_f: int):
     )
 
 
-def measure_grid(L: int, teams: list[int], steps: int, T: int, budget: float) -> dict:
+def measure_grid(
+    L: int, teams: list[int], steps: int, T: int, budget: float, cutoff: int
+) -> dict:
     """All team sizes on one grid, in this process."""
     from mission_ctrl.search.grid import make_grid
     from mission_ctrl.search.planner import decide
@@ -57,8 +60,11 @@ def measure_grid(L: int, teams: list[int], steps: int, T: int, budget: float) ->
     steps_to_cells(grid, grid.state(L // 2, L // 2, 0))
     bfs = time.perf_counter() - t1
     rows = []
-    for N in teams:
-        run = DirectRun(_scenario(L, N, T, steps + 4), "cooperative", [0])
+    specs = [(N, "cooperative") for N in teams]
+    if cutoff:
+        specs += [(N, f"cooperative:force_cutoff={cutoff}") for N in teams if N >= 100]
+    for N, spec in specs:
+        run = DirectRun(_scenario(L, N, T, steps + 4), spec, [0])
         ses = run.session
         for _ in range(3):
             run.step()
@@ -75,6 +81,7 @@ def measure_grid(L: int, teams: list[int], steps: int, T: int, budget: float) ->
         row = {
             "L": L,
             "N": N,
+            "strategy": spec,
             "step_ms": 1e3 * statistics.median(step_t),
             "step_ms_range": [1e3 * min(step_t), 1e3 * max(step_t)],
             "decision_ms": 1e3 * statistics.median(dec_t),
@@ -85,7 +92,7 @@ def measure_grid(L: int, teams: list[int], steps: int, T: int, budget: float) ->
         # the straightforward planner on the same step, if it fits the budget
         estimate = N * bfs + N * N * 3**T * T * 3 * 2e-7
         row["baseline_estimate_s"] = estimate
-        if estimate <= budget:
+        if estimate <= budget and spec == "cooperative":
             m, f = ses.maps, ses.fleet
             a = time.perf_counter()
             ref = reference_values(
@@ -125,6 +132,8 @@ def main() -> int:
     ap.add_argument("--T", type=int, default=3)
     ap.add_argument("--baseline-budget", type=float, default=60.0,
                     help="seconds; skip the straightforward planner where its estimate is over")
+    ap.add_argument("--cutoff", type=int, default=10,
+                    help="also time teams of 100 or more with this force cut-off (0: no)")
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -133,10 +142,10 @@ def main() -> int:
     sizes = [int(v) for v in args.sizes.split(",")]
     teams = [int(v) for v in args.teams.split(",")]
     if args.child:
-        res = measure_grid(sizes[0], teams, args.steps, args.T, args.baseline_budget)
+        res = measure_grid(sizes[0], teams, args.steps, args.T, args.baseline_budget, args.cutoff)
         print(json.dumps(res))
         return 0
-    common = ["--steps", str(args.steps), "--T", str(args.T)]
+    common = ["--steps", str(args.steps), "--T", str(args.T), "--cutoff", str(args.cutoff)]
     grids = []
     for L in sizes:
         print(f"grid {L}x{L} ...", file=sys.stderr, flush=True)
@@ -145,7 +154,7 @@ def main() -> int:
                     "--baseline-budget", str(args.baseline_budget)])
         )
     print("100 UAVs on 200x200, own process ...", file=sys.stderr, flush=True)
-    headline = _child(["--sizes", "200", "--teams", "100", *common,
+    headline = _child(["--sizes", "200", "--teams", "100", *common[:-2], "--cutoff", "0",
                        "--baseline-budget", str(max(args.baseline_budget, 1e9))])
     res = {
         "machine": f"{platform.machine()}, {platform.python_implementation()} "
@@ -162,6 +171,14 @@ def main() -> int:
             r = g["rows"][i]
             cells.append(f"{r['step_ms']:.1f} ({r['decision_ms']:.1f})")
         print(f"{N:>9}" + "".join(f"{c:>20}" for c in cells))
+    if args.cutoff:
+        print(f"with force_cutoff = {args.cutoff} (an approximation, off by default):")
+        for g in grids:
+            for r in g["rows"]:
+                if r["strategy"] != "cooperative":
+                    exact = next(x for x in g["rows"] if x["N"] == r["N"] and x["strategy"] == "cooperative")
+                    print(f"  {g['L']}x{g['L']} N={r['N']}: {r['step_ms']:.1f} ms per step "
+                          f"(exact {exact['step_ms']:.1f})")
     print("reach tables: " + ", ".join(
         f"{g['L']}x{g['L']} {g['reach']} {g['reach_MB']:.1f} MB built in {g['reach_build_s']:.1f} s"
         for g in grids))
