@@ -156,13 +156,6 @@ def decision_values(
     N = mine.shape[1]
     C = grid.n_cells
     p = params
-    # per-cell rewards at time t, with a sentinel column for impossible nodes
-    base = np.empty((R, C + 1))
-    base[:, :C] = p.w_f * target_confirmation_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t)
-    base[:, :C] += p.w_e * exploration_reward(maps.certainty)
-    base[:, C] = -np.inf
-    survive = np.ones((R, C + 1))
-    survive[:, :C] = 1.0 - maps.threat
     live = alive.sum(axis=1)
     terminal = p.w_t * (p.pi_v + n_bar(P, zeta, live, t + p.T, p.T_f) * p.pi_t)  # eq. 23
 
@@ -177,8 +170,13 @@ def decision_values(
     ux, uy = x[..., None] + dx[o], y[..., None] + dy[o]  # (R, N, U)
     inside = (ux >= 0) & (ux < grid.Lx) & (uy >= 0) & (uy < grid.Ly)
     cells = np.where(inside, uy * grid.Lx + ux, C)
-    at = cells + (np.arange(R) * (C + 1))[:, None, None]  # flat index into (R, C + 1) maps
-    g_cell = base.reshape(-1).take(at)
+    # rewards at time t on those cells only (off-grid ones are never a possible node)
+    at = np.where(inside, cells, 0) + (np.arange(R) * C)[:, None, None]  # into (R, C) maps
+    g_cell = p.w_f * target_confirmation_reward(
+        P.reshape(-1).take(at), zeta.reshape(-1).take(at), p.pc, p.pf, p.beta, p.pi_t
+    )
+    g_cell += p.w_e * exploration_reward(maps.certainty.reshape(-1).take(at))
+    survive = 1.0 - maps.threat.reshape(-1).take(at)
     if p.w_c != 0.0:
         g_cell -= p.w_c * rivaling_force(
             grid.reach(), p.force_offset, committed, alive, cells, who, cutoff=p.force_cutoff
@@ -187,7 +185,7 @@ def decision_values(
     U = cells.shape[-1]
     nodes = node_cell[o] + (np.arange(R * N) * U).reshape(R, N, 1)
     g = np.where(possible, g_cell.reshape(-1).take(nodes), -np.inf)
-    s = np.where(possible, survive.reshape(-1).take(at).reshape(-1).take(nodes), 1.0)
+    s = np.where(possible, survive.reshape(-1).take(nodes), 1.0)
     bounds = np.cumsum([0] + sizes)
     lo, hi = bounds[-2], bounds[-1]
     V = g[..., lo:hi] + s[..., lo:hi] * terminal[:, None, None]
