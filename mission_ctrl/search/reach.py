@@ -110,12 +110,14 @@ def box_bfs(
         bits = np.concatenate(
             [np.full(len(g), np.uint64(1) << np.uint64(i), dtype=np.uint64) for i, g in enumerate(batch)]
         )
+        merge = _Merge(S)
+        merge_cells = _Merge(W * H) if per_cell else None
         keep = viable[st]
-        st, bits = _or_by_key(st[keep], bits[keep])
+        st, bits = merge(st[keep], bits[keep])
         level = 0
         while st.size:
             reached[st] |= bits
-            _record(out, first, level, st, bits, cell_seen)
+            _record(out, first, level, st, bits, cell_seen, merge_cells)
             level += 1
             o = st & 7
             c = st >> 3
@@ -133,7 +135,7 @@ def box_bfs(
             nxt = ((y2 * W + x2) * N_ORIENT + o2)[inside]
             nb = np.repeat(bits[:, None], 3, axis=1)[inside]
             ok = viable[nxt]
-            nxt, nb = _or_by_key(nxt[ok], nb[ok])
+            nxt, nb = merge(nxt[ok], nb[ok])
             nb &= ~reached[nxt]
             ok = nb != 0
             st, bits = nxt[ok], nb[ok]
@@ -141,20 +143,29 @@ def box_bfs(
     return out.reshape(shape)
 
 
-def _or_by_key(keys: np.ndarray, bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sorted unique keys and the OR of the bits of each."""
-    if not keys.size:
-        return keys, bits
-    order = np.argsort(keys, kind="stable")
-    keys, bits = keys[order], bits[order]
-    starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
-    return keys[starts], np.bitwise_or.reduceat(bits, starts)
+class _Merge:
+    """Unique keys and the OR of the bits of each, by scatter into scratch arrays of
+    ``size`` (no sort)."""
+
+    def __init__(self, size: int) -> None:
+        self.pos = np.zeros(size, dtype=np.int64)
+        self.acc = np.zeros(size, dtype=np.uint64)
+
+    def __call__(self, keys: np.ndarray, bits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not keys.size:
+            return keys, bits
+        order = np.arange(keys.size)
+        self.pos[keys] = order  # the last occurrence of each key wins
+        uniq = keys[self.pos[keys] == order]
+        self.acc[uniq] = 0
+        np.bitwise_or.at(self.acc, keys, bits)
+        return uniq, self.acc[uniq]
 
 
-def _record(out, first, level, st, bits, cell_seen) -> None:
+def _record(out, first, level, st, bits, cell_seen, merge_cells) -> None:
     """Write ``level`` where a search reached a state (or a cell, first time) just now."""
     if cell_seen is not None:
-        st, bits = _or_by_key(st >> 3, bits)
+        st, bits = merge_cells(st >> 3, bits)
         bits = bits & ~cell_seen[st]
         cell_seen[st] |= bits
         keep = bits != 0
