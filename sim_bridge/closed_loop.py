@@ -44,6 +44,9 @@ from .world import Outcomes, World
 DT = 0.1  # s of simulated time per physics step of the lockstep world
 SETUP_SPEEDUP = 5.0  # clock rate until every vehicle is airborne: arming and takeoff
 # exchanges happen in wall time, and ArduPilot disarms 10 s (simulated) after arming
+CLIMB_SPEEDUP = 40.0  # then at most this until every vehicle is over its first cell: the
+# ground's last setup exchanges are in wall time too, and an unbounded clock (a thousand
+# times real time with a few vehicles) would spend tens of simulated seconds on each
 WAIT_POLL = 0.05  # s: longest sleep while the world waits for the ground (it is woken
 # by the vehicles' I/O thread whenever they heard something)
 # A lockstep clock runs at tens of times real time while the vehicles fly (about 40x with
@@ -207,7 +210,7 @@ class LockstepWorld:
         self._fly_until(
             lambda: all(self._over(v, c) and self._arrived(v)
                         for v, c in zip(self.vehicles, self.first_cells) if v.alive),
-            "every vehicle over its first cell", max_sim_s=3600.0)
+            "every vehicle over its first cell", max_sim_s=3600.0, speedup=CLIMB_SPEEDUP)
         for k in range(1, s.T_f + 2):
             self.state.step = k
             live = self._live()
