@@ -98,12 +98,22 @@ def test_force_cutoff_drops_exactly_the_far_vehicles():
     np.testing.assert_array_equal(dense.force_pairs(others, cells, 1.0, cutoff=6), cut)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_planner_on_tiled_reach_makes_the_oracle_decisions(seed):
-    # 32x28 is beyond the dense size: the tiled lookups are in use; 8 UAVs start on the
-    # south edge, the east and west ones in the corners' reach
-    s = from_dict({"Lx": 32, "Ly": 28, "N": 8, "targets": 45, "M": 11, "T_f": 30}, preset("paper"))
-    assert isinstance(make_grid(32, 28).reach(), TiledReach)
+@pytest.mark.parametrize(
+    "seed, keys",
+    [
+        (0, {}),
+        (1, {}),
+        (2, {}),
+        (3, {"Lx": 16, "Ly": 48, "N": 6, "attack_metric": "euclidean", "confirm": "literal"}),
+        (4, {"Lx": 48, "Ly": 16, "N": 10, "T": 2, "w_c": 2.0, "force_offset": 0.5}),
+    ],
+)
+def test_planner_on_tiled_reach_makes_the_oracle_decisions(seed, keys):
+    # beyond the dense size, so the tiled lookups are in use; the UAVs start on the south
+    # edge, the east and west ones in the corners' reach
+    base = {"Lx": 32, "Ly": 28, "N": 8, "targets": 45, "M": 11, "T_f": 30}
+    s = from_dict({**base, **keys}, preset("paper"))
+    assert isinstance(make_grid(s.Lx, s.Ly).reach(), TiledReach)
     fast = run_batch(s, "cooperative", [0], seed=seed, record_paths=True)
     oracle = run_reference(s, "cooperative", 0, seed=seed)
     np.testing.assert_array_equal(fast.paths, oracle.paths)
