@@ -43,6 +43,19 @@ def _scenario(L: int, N: int, T: int, T_f: int):
     )
 
 
+def force_lookups(grid, committed, T: int) -> int:
+    """(vehicle, cell) pairs the rivaling force looks up in one decision of run 0: every
+    vehicle against each distinct cell of all look-ahead trees."""
+    from mission_ctrl.search.planner import tree_cells
+
+    _, dx, dy = tree_cells(T)
+    s = committed[0]
+    o, c = s % 8, s // 8
+    x, y = (c % grid.Lx)[:, None] + dx[o], (c // grid.Lx)[:, None] + dy[o]
+    inside = (x >= 0) & (x < grid.Lx) & (y >= 0) & (y < grid.Ly)
+    return len(np.unique((y * grid.Lx + x)[inside])) * len(s)
+
+
 def measure_grid(
     L: int, teams: list[int], steps: int, T: int, budget: float, cutoff: int
 ) -> dict:
@@ -86,6 +99,7 @@ def measure_grid(
             "step_ms_range": [1e3 * min(step_t), 1e3 * max(step_t)],
             "decision_ms": 1e3 * statistics.median(dec_t),
             "alive": int(ses.fleet.alive.sum()),
+            "force_lookups": force_lookups(grid, ses.fleet.committed, T),
         }
         # peak so far (monotone): the planner's, when no baseline has run in this process yet
         row["peak_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -171,6 +185,9 @@ def main() -> int:
             r = g["rows"][i]
             cells.append(f"{r['step_ms']:.1f} ({r['decision_ms']:.1f})")
         print(f"{N:>9}" + "".join(f"{c:>20}" for c in cells))
+    print("(vehicle, cell) pairs the rivaling force looks up per decision, thousands:")
+    for i, N in enumerate(teams):
+        print(f"{N:>9}" + "".join(f"{g['rows'][i]['force_lookups'] / 1e3:>20,.1f}" for g in grids))
     if args.cutoff:
         print(f"with force_cutoff = {args.cutoff} (an approximation, off by default):")
         for g in grids:

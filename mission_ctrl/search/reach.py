@@ -202,38 +202,25 @@ class Reach:
     ) -> np.ndarray:
         """Force of every vehicle on every asked cell of its run: ``others`` ``(R, N)``
         states, ``cells`` ``(R, n, Q)`` -> ``(R, N, n, Q)``."""
-        if cutoff:
-            return self._force_pairs_near(others, cells, offset, cutoff)
-        R, N = others.shape
-        C1 = self.Lx * self.Ly + 1
-        # each distinct (run, cell) once: look-ahead trees overlap a lot
-        keys = (np.arange(R)[:, None, None] * C1 + cells).reshape(-1)
-        uniq, inv = np.unique(keys, return_inverse=True)
-        run, cell = np.divmod(uniq, C1)
-        fu = self.force(others[run], cell[:, None], offset)  # (U, N)
-        return np.moveaxis(fu[inv.reshape(-1)].reshape(cells.shape + (N,)), -1, 1)
-
-    def _force_pairs_near(self, others, cells, offset, cutoff):
-        """Only pairs of vehicle and look-ahead tree within ``cutoff`` cells (Chebyshev) are
-        looked up: l is never less than the Chebyshev distance, so the rest exert none."""
         R, N = others.shape
         Lx, C = self.Lx, self.Lx * self.Ly
-        ok = cells < C
-        cx, cy = cells % Lx, cells // Lx
-        big = 1 << 30
-        x0 = np.where(ok, cx, big).min(axis=-1)[:, None]  # (R, 1, n) tree bounding boxes
-        x1 = np.where(ok, cx, -big).max(axis=-1)[:, None]
-        y0 = np.where(ok, cy, big).min(axis=-1)[:, None]
-        y1 = np.where(ok, cy, -big).max(axis=-1)[:, None]
-        jc = np.minimum(others, C * N_ORIENT - 1) >> 3
-        jx, jy = (jc % Lx)[..., None], (jc // Lx)[..., None]  # (R, N, 1)
-        gap = np.maximum(
-            np.maximum(x0 - jx, jx - x1), np.maximum(y0 - jy, jy - y1)
-        )  # (R, N, n); negative inside, huge for an all-sentinel tree
-        r, j, i = np.nonzero(gap <= cutoff)
-        out = np.zeros((R, N) + cells.shape[1:])
-        out[r, j, i] = self.force(others[r, j][:, None], cells[r, i], offset, cutoff)
-        return out
+        # each distinct (run, cell) once: look-ahead trees overlap a lot
+        keys = (np.arange(R)[:, None, None] * (C + 1) + cells).reshape(-1)
+        uniq, inv = np.unique(keys, return_inverse=True)
+        run, cell = np.divmod(uniq, C + 1)
+        src = others[run]  # (U, N)
+        if cutoff:
+            # only vehicles within the cut-off (Chebyshev, which l never undercuts) count
+            jc = np.minimum(src, C * N_ORIENT - 1) >> 3
+            far = np.maximum(
+                np.abs(jc % Lx - (cell % Lx)[:, None]), np.abs(jc // Lx - (cell // Lx)[:, None])
+            )
+            u, j = np.nonzero((far <= cutoff) & (cell < C)[:, None])
+            fu = np.zeros((len(uniq), N))
+            fu[u, j] = self.force(src[u, j], cell[u], offset, cutoff)
+        else:
+            fu = self.force(src, cell[:, None], offset)  # (U, N)
+        return np.moveaxis(fu[inv.reshape(-1)].reshape(cells.shape + (N,)), -1, 1)
 
     @property
     def nbytes(self) -> int:
