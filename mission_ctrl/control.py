@@ -133,26 +133,8 @@ def prepare_team(
                   "positions from every vehicle")
     _run_all(link, [action.set_mode(s, _flavour(link, s), "GUIDED", **kw) for s in sysids], 20.0,
              "switching to GUIDED")
-    pending = list(sysids)
-    for attempt in range(3):  # a vehicle that disarmed itself before takeoff is armed again
-        _run_all(link, [ArmTx(s, cfg.arm_timeout, cfg.arm_retry, cfg.command_timeout)
-                        for s in pending],
-                 cfg.arm_timeout + 10.0, "arming")
-        say("armed")
-        txs = []
-        for s in pending:
-            v, f = link.vehicles[s], _flavour(link, s)
-            home_amsl = v.home[2] if v.home else 0.0
-            param7 = geo.altitude + (home_amsl if f.name == "PX4" else 0.0)
-            txs.append(CommandTx(s, mavlink.MAV_CMD_NAV_TAKEOFF, [0.0, math.nan, math.nan, math.nan,
-                                                               math.nan, math.nan, param7], **kw))
-        link.run(txs, 20.0)
-        pending = [tx.sysid for tx in txs if tx.error]
-        if not pending:
-            break
-        if attempt == 2 or any(tx.result != mavlink.MAV_RESULT_DENIED for tx in txs if tx.error):
-            raise LinkError("takeoff failed: " + "; ".join(
-                f"vehicle {tx.sysid}: {tx.error}" for tx in txs if tx.error))
+    _arm_and_take_off(link, sysids, geo, cfg, kw)
+    say("armed, taking off")
     link.wait_for(
         lambda: all((link.vehicles[s].relative_alt or 0.0) >= geo.altitude - cfg.alt_tolerance
                     or not link.vehicles[s].alive for s in sysids),
@@ -163,6 +145,47 @@ def prepare_team(
     link.wait_for(lambda: all(_near(link, s, geo, c, radius) for s, c in zip(sysids, start_cells)),
                   cfg.goto_timeout, "every vehicle over its start cell")
     say("over the start cells")
+
+
+def _takeoff_tx(link: GroundLink, sysid: int, geo: GeoGrid, kw: dict) -> CommandTx:
+    v, f = link.vehicles[sysid], _flavour(link, sysid)
+    home_amsl = v.home[2] if v.home else 0.0
+    param7 = geo.altitude + (home_amsl if f.name == "PX4" else 0.0)
+    return CommandTx(sysid, mavlink.MAV_CMD_NAV_TAKEOFF,
+                     [0.0, math.nan, math.nan, math.nan, math.nan, math.nan, param7], **kw)
+
+
+def _arm_and_take_off(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
+                      cfg: ControlConfig, kw: dict) -> None:
+    """Arm every vehicle and send each its takeoff as soon as it is armed (ArduPilot
+    disarms itself a few seconds after arming on the ground); a vehicle that disarmed
+    anyway (takeoff DENIED) is armed again, up to 3 rounds."""
+    pending = list(sysids)
+    for attempt in range(3):
+        arms = [link.start(ArmTx(s, cfg.arm_timeout, cfg.arm_retry, cfg.command_timeout))
+                for s in pending]
+        takeoffs: dict[int, CommandTx] = {}
+        deadline = link.clock() + cfg.arm_timeout + 30.0
+        while link.clock() < deadline:
+            for tx in arms:
+                if tx.done and not tx.error and tx.sysid not in takeoffs:
+                    takeoffs[tx.sysid] = link.start(_takeoff_tx(link, tx.sysid, geo, kw))
+            if all(tx.done for tx in arms) and all(t.done for t in takeoffs.values()) and len(
+                takeoffs
+            ) == sum(not tx.error for tx in arms):
+                break
+            link.pump(0.01)
+        link.run(arms + list(takeoffs.values()), 0.0)  # whatever is still open: timed out
+        bad = [f"vehicle {tx.sysid}: {tx.error}" for tx in arms if tx.error]
+        if bad:
+            raise LinkError("arming failed: " + "; ".join(bad))
+        failed = [t for t in takeoffs.values() if t.error]
+        pending = [t.sysid for t in failed]
+        if not pending:
+            return
+        if attempt == 2 or any(t.result != mavlink.MAV_RESULT_DENIED for t in failed):
+            raise LinkError("takeoff failed: " + "; ".join(
+                f"vehicle {t.sysid}: {t.error}" for t in failed))
 
 
 def _near(link: GroundLink, sysid: int, geo: GeoGrid, cell: tuple[int, int], radius: float) -> bool:
