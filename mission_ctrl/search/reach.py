@@ -46,19 +46,24 @@ DENSE_MAX_ENTRIES = 1 << 22  # states x cells at or below which the dense table 
 _TURNS = np.array([-1, 0, 1], dtype=np.int64)
 
 
+_MIRROR_X = (8 - np.arange(8)) % 8
+_MIRROR_Y = (4 - np.arange(8)) % 8
+_TRANSPOSE = (2 - np.arange(8)) % 8
+
+
 def mirror_x(o: np.ndarray) -> np.ndarray:
     """Orientation seen in the grid reflected east-west (the move set is symmetric)."""
-    return (8 - o) % 8
+    return _MIRROR_X.take(o)
 
 
 def mirror_y(o: np.ndarray) -> np.ndarray:
     """Orientation seen in the grid reflected north-south."""
-    return (4 - o) % 8
+    return _MIRROR_Y.take(o)
 
 
 def transpose_o(o: np.ndarray) -> np.ndarray:
     """Orientation seen in the grid reflected about its diagonal (x and y swapped)."""
-    return (2 - o) % 8
+    return _TRANSPOSE.take(o)
 
 
 # --- breadth-first search on a W x H box (all four sides are edges) ------------------
@@ -208,8 +213,10 @@ class Reach:
         keys = (np.arange(R)[:, None, None] * (C + 1) + cells).reshape(-1)
         uniq, inv = np.unique(keys, return_inverse=True)
         run, cell = np.divmod(uniq, C + 1)
-        src = others[run]  # (U, N)
+        # (U, N) sources; with one run, (1, N) broadcast: each side is decoded once
+        src = others[run] if R > 1 else others[:1]
         if cutoff:
+            src = np.broadcast_to(src, (len(uniq), N))
             # only vehicles within the cut-off (Chebyshev, which l never undercuts) count
             jc = np.minimum(src, C * N_ORIENT - 1) >> 3
             far = np.maximum(
