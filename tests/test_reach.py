@@ -46,6 +46,19 @@ def test_tiled_reach_equals_the_dense_table_on_larger_grids(Lx, Ly):
     np.testing.assert_array_equal(tiled, dense)
 
 
+def test_block_and_pairwise_lookups_agree():
+    g = make_grid(31, 27)
+    r = TiledReach.build(31, 27)
+    rng = np.random.default_rng(5)
+    states = np.append(rng.choice(np.flatnonzero(g.viable), 300), g.sentinel)
+    cells = np.append(rng.integers(0, g.n_cells, 200), g.n_cells)
+    block = r.steps(states[:, None], cells[None, :])
+    pairwise = r.steps(np.repeat(states, len(cells)), np.tile(cells, len(states)))
+    np.testing.assert_array_equal(block.reshape(-1), pairwise)
+    np.testing.assert_array_equal(r.steps(states[None, :], cells[:, None]), block.T)
+    assert block[-1].max() == UNREACHABLE and block[:, -1].min() == UNREACHABLE
+
+
 def test_reflections_map_orientations_consistently():
     o = np.arange(8)
     np.testing.assert_array_equal(DX[mirror_x(o)], -DX)

@@ -367,6 +367,11 @@ class TiledReach(Reach):
     def steps(self, states, cells):
         states = np.asarray(states, dtype=np.int64)
         cells = np.asarray(cells, dtype=np.int64)
+        if states.ndim == 2 and cells.ndim == 2:  # every state against every cell
+            if states.shape[1] == 1 and cells.shape[0] == 1:
+                return self.steps_outer(states[:, 0], cells[0])
+            if states.shape[0] == 1 and cells.shape[1] == 1:
+                return self.steps_outer(states[0], cells[:, 0]).T
         shape = np.broadcast_shapes(states.shape, cells.shape)
         Lx, Ly, B = self.Lx, self.Ly, BAND
         S, C = Lx * Ly * N_ORIENT, Lx * Ly
@@ -394,6 +399,99 @@ class TiledReach(Reach):
         if not (s_ok.all() and c_ok.all()):
             out[~(s_ok & c_ok)] = UNREACHABLE
         return out
+
+    def steps_outer(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``l`` of every state against every cell, ``(len(states), len(cells))``.
+
+        The same rules as :meth:`steps`, by blocks: every table's flat index is a sum of a
+        part that depends on the source only and a part that depends on the cell only, so
+        each block (sources near an edge x all cells, all sources x cells in a corner, ...)
+        is one outer sum and one lookup.
+        """
+        Lx, Ly, B = self.Lx, self.Ly, BAND
+        S, C = Lx * Ly * N_ORIENT, Lx * Ly
+        s_ok, c_ok = states < S, cells < C
+        s = np.where(s_ok, states, 0)
+        c = np.where(c_ok, cells, 0)
+        xs, ys, o = (s >> 3) % Lx, (s >> 3) // Lx, s & 7
+        xc, yc = c % Lx, c // Lx
+        W = 2 * Lx - 1
+        free = self.free.reshape(-1).take(
+            (o * ((2 * Ly - 1) * W) + (Ly - 1 - ys) * W + (Lx - 1 - xs))[:, None]
+            + (yc * W + xc)[None, :]
+        )
+        ns = np.stack((xs < B, xs >= Lx - B, ys < B, ys >= Ly - B))
+        nc = np.stack((xc < B, xc >= Lx - B, yc < B, yc >= Ly - B))
+        corner_s = (ns[0] | ns[1]) & (ns[2] | ns[3])
+        corner_c = (nc[0] | nc[1]) & (nc[2] | nc[3])
+        if not (ns.any() or nc.any()):
+            out = free
+        else:
+            out = free.astype(np.int64)
+            bad = np.zeros(out.shape, dtype=bool)
+            for edge in range(4):
+                rows = np.flatnonzero(ns[edge] & ~corner_s)  # sources near this edge
+                if rows.size:
+                    d = self._edge_outer(edge, True, o[rows], xs[rows], ys[rows], xc, yc)
+                    out[rows] += d - free[rows]
+                    bad[rows] |= d == UNREACHABLE
+                cols = np.flatnonzero(nc[edge] & ~corner_c)  # cells near it, other sources
+                rows = np.flatnonzero(~ns[edge] & ~corner_s)
+                if cols.size and rows.size:
+                    d = self._edge_outer(edge, False, o[rows], xs[rows], ys[rows], xc[cols], yc[cols])
+                    block = np.ix_(rows, cols)
+                    out[block] += d - free[block]
+                    bad[block] |= d == UNREACHABLE
+            out[bad] = UNREACHABLE
+            for fx in (False, True):  # the corners, reflected onto the south-west one
+                for fy in (False, True):
+                    ox, oy = (ns[1] if fx else ns[0]), (ns[3] if fy else ns[2])
+                    rows = np.flatnonzero(ox & oy)
+                    if rows.size:
+                        a = _Reflect(self, fx, fy, o[rows], xs[rows], ys[rows], xc, yc)
+                        cs = self.corner_source
+                        out[rows] = cs.reshape(-1).take(
+                            (((a.ys * B + a.xs) * N_ORIENT + a.o) * C)[:, None]
+                            + (a.yc * Lx + a.xc)[None, :]
+                        )
+            for fx in (False, True):
+                for fy in (False, True):
+                    ox, oy = (nc[1] if fx else nc[0]), (nc[3] if fy else nc[2])
+                    cols = np.flatnonzero(ox & oy)
+                    if cols.size:
+                        a = _Reflect(self, fx, fy, o, xs, ys, xc[cols], yc[cols])
+                        ct = self.corner_target
+                        out[:, cols] = ct.reshape(-1).take(
+                            ((a.ys * Lx + a.xs) * N_ORIENT + a.o)[:, None]
+                            + ((a.yc * B + a.xc) * (C * N_ORIENT))[None, :]
+                        )
+        out = np.minimum(out, UNREACHABLE).astype(np.uint16)
+        if not (s_ok.all() and c_ok.all()):
+            out[~s_ok] = UNREACHABLE
+            out[:, ~c_ok] = UNREACHABLE
+        return out
+
+    def _edge_outer(self, edge, source_near, o, xs, ys, xc, yc):
+        """Half-plane distances of edge 0..3 (west, east, south, north) for every given
+        source against every given cell, by the source-near or the target-near table."""
+        Lx, Ly = self.Lx, self.Ly
+        if edge == 1:
+            xs, xc, o = Lx - 1 - xs, Lx - 1 - xc, mirror_x(o)
+        elif edge == 3:
+            ys, yc, o = Ly - 1 - ys, Ly - 1 - yc, mirror_y(o)
+        if edge in (0, 1):
+            t, p_s, p_c, a_s, a_c = self.x_edge, xs, xc, ys, yc
+        else:  # transposed: the south edge is the west edge of a Ly x Lx grid
+            t, p_s, p_c, a_s, a_c = self.y_edge, ys, yc, xs, xc
+            o = transpose_o(o)
+        P, A = t.P, t.A
+        if source_near:  # near_source[o, p_s, k, p_c], k = a_c - a_s + A - 1
+            src = ((o * BAND + p_s) * (2 * A - 1) + (A - 1) - a_s) * P
+            return t.near_source.reshape(-1).take(src[:, None] + (a_c * P + p_c)[None, :])
+        # near_target[p_c, k, p_s, o]
+        src = -a_s * (P * N_ORIENT) + p_s * N_ORIENT + o
+        cell = (p_c * (2 * A - 1) + a_c + A - 1) * (P * N_ORIENT)
+        return t.near_target.reshape(-1).take(src[:, None] + cell[None, :])
 
     def _near_edges(self, o, xs, ys, xc, yc, ns, nc, free):
         Lx, Ly = self.Lx, self.Ly
@@ -451,6 +549,17 @@ class TiledReach(Reach):
         out[a] = t.near_source[o[a], p_s[a], k[a], p_c[a]]
         out[b] = t.near_target[p_c[b], k[b], p_s[b], o[b]]
         return out
+
+
+class _Reflect:
+    """Sources and cells of one corner's block, reflected onto the south-west corner."""
+
+    def __init__(self, r: "TiledReach", fx: bool, fy: bool, o, xs, ys, xc, yc) -> None:
+        if fx:
+            o, xs, xc = mirror_x(o), r.Lx - 1 - xs, r.Lx - 1 - xc
+        if fy:
+            o, ys, yc = mirror_y(o), r.Ly - 1 - ys, r.Ly - 1 - yc
+        self.o, self.xs, self.ys, self.xc, self.yc = o, xs, ys, xc, yc
 
 
 @lru_cache(maxsize=4)
