@@ -59,6 +59,14 @@ def test_block_and_pairwise_lookups_agree():
     assert block[-1].max() == UNREACHABLE and block[:, -1].min() == UNREACHABLE
 
 
+def test_tables_are_contiguous_so_flat_lookups_never_copy_them():
+    r = TiledReach.build(20, 18)
+    for t in (r.free, r.corner_source, r.corner_target, r.x_edge.near_source,
+              r.x_edge.near_target, r.y_edge.near_source, r.y_edge.near_target):
+        assert t.flags["C_CONTIGUOUS"]
+        assert np.shares_memory(t.reshape(-1), t)
+
+
 def test_reflections_map_orientations_consistently():
     o = np.arange(8)
     np.testing.assert_array_equal(DX[mirror_x(o)], -DX)

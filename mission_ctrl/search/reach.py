@@ -301,7 +301,7 @@ class EdgeTables:
             np.array([(y0 * W + a) * N_ORIENT + o]) for o in range(N_ORIENT) for a in range(BAND)
         ]
         ns = box_bfs(W, H, viable, sources, reverse=False, per_cell=True)[:, rows, :P]
-        ns = ns.reshape(N_ORIENT, BAND, 2 * A - 1, P)
+        ns = np.ascontiguousarray(ns.reshape(N_ORIENT, BAND, 2 * A - 1, P))  # flat lookups
         targets = [(y0 * W + b) * N_ORIENT + np.arange(N_ORIENT) for b in range(BAND)]
         nt = box_bfs(W, H, viable, targets, reverse=True, per_cell=False)[:, rows, :P]
         nt = np.ascontiguousarray(nt[:, ::-1])  # source row y0 - dy  ->  index dy + A - 1
