@@ -215,9 +215,10 @@ class Reach:
         run, cell = np.divmod(uniq, C + 1)
         # (U, N) sources; with one run, (1, N) broadcast: each side is decoded once
         src = others[run] if R > 1 else others[:1]
-        if cutoff:
+        if cutoff and R > 1:
             src = np.broadcast_to(src, (len(uniq), N))
-            # only vehicles within the cut-off (Chebyshev, which l never undercuts) count
+            # several runs: only vehicles within the cut-off (Chebyshev, which l never
+            # undercuts) are looked up
             jc = np.minimum(src, C * N_ORIENT - 1) >> 3
             far = np.maximum(
                 np.abs(jc % Lx - (cell % Lx)[:, None]), np.abs(jc // Lx - (cell // Lx)[:, None])
@@ -225,8 +226,8 @@ class Reach:
             u, j = np.nonzero((far <= cutoff) & (cell < C)[:, None])
             fu = np.zeros((len(uniq), N))
             fu[u, j] = self.force(src[u, j], cell[u], offset, cutoff)
-        else:
-            fu = self.force(src, cell[:, None], offset)  # (U, N)
+        else:  # one run: every vehicle against every cell by blocks, the fastest
+            fu = self.force(src, cell[:, None], offset, cutoff)  # (U, N)
         return np.moveaxis(fu[inv.reshape(-1)].reshape(cells.shape + (N,)), -1, 1)
 
     @property
