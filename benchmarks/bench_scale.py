@@ -46,14 +46,10 @@ def _scenario(L: int, N: int, T: int, T_f: int):
 def force_lookups(grid, committed, T: int) -> int:
     """(vehicle, cell) pairs the rivaling force looks up in one decision of run 0: every
     vehicle against each distinct cell of all look-ahead trees."""
-    from mission_ctrl.search.planner import tree_cells
+    from mission_ctrl.search.planner import distinct_tree_cells
 
-    _, dx, dy = tree_cells(T)
-    s = committed[0]
-    o, c = s % 8, s // 8
-    x, y = (c % grid.Lx)[:, None] + dx[o], (c // grid.Lx)[:, None] + dy[o]
-    inside = (x >= 0) & (x < grid.Lx) & (y >= 0) & (y < grid.Ly)
-    return len(np.unique((y * grid.Lx + x)[inside])) * len(s)
+    cells, inside = distinct_tree_cells(grid, committed[0], T)
+    return len(np.unique(cells[inside])) * committed.shape[1]
 
 
 def measure_grid(

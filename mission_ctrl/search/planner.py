@@ -132,6 +132,18 @@ def tree_cells(T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return node_cell, dx, dy
 
 
+def distinct_tree_cells(grid: Grid, states: np.ndarray, T: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct cells of the look-ahead tree of each state, ``states.shape + (U,)``
+    (:func:`tree_cells` order), the sentinel cell where off the grid; and which are on it."""
+    _, dx, dy = tree_cells(T)
+    o = states % N_ORIENT
+    x = (states // N_ORIENT) % grid.Lx
+    y = (states // N_ORIENT) // grid.Lx
+    ux, uy = x[..., None] + dx[o], y[..., None] + dy[o]
+    inside = (ux >= 0) & (ux < grid.Lx) & (uy >= 0) & (uy < grid.Ly)
+    return np.where(inside, uy * grid.Lx + ux, grid.n_cells), inside
+
+
 def decision_values(
     grid: Grid,
     params: PlannerParams,
@@ -162,14 +174,7 @@ def decision_values(
     levels = look_ahead_tree(grid, mine, p.T)
     sizes = [lv.shape[-1] for lv in levels]
     possible = np.concatenate(levels, axis=-1) != grid.sentinel  # (R, N, Q)
-    # the distinct cells of each tree (the sentinel cell where off the grid)
-    node_cell, dx, dy = tree_cells(p.T)
-    o = mine % N_ORIENT
-    x = (mine // N_ORIENT) % grid.Lx
-    y = (mine // N_ORIENT) // grid.Lx
-    ux, uy = x[..., None] + dx[o], y[..., None] + dy[o]  # (R, N, U)
-    inside = (ux >= 0) & (ux < grid.Lx) & (uy >= 0) & (uy < grid.Ly)
-    cells = np.where(inside, uy * grid.Lx + ux, C)
+    cells, inside = distinct_tree_cells(grid, mine, p.T)  # (R, N, U)
     # rewards at time t on those cells only (off-grid ones are never a possible node)
     at = np.where(inside, cells, 0) + (np.arange(R) * C)[:, None, None]  # into (R, C) maps
     g_cell = p.w_f * target_confirmation_reward(
@@ -183,7 +188,7 @@ def decision_values(
         )
     # each node's cell among the distinct ones, as a flat index into (R, N, U)
     U = cells.shape[-1]
-    nodes = node_cell[o] + (np.arange(R * N) * U).reshape(R, N, 1)
+    nodes = tree_cells(p.T)[0][mine % N_ORIENT] + (np.arange(R * N) * U).reshape(R, N, 1)
     g = np.where(possible, g_cell.reshape(-1).take(nodes), -np.inf)
     s = np.where(possible, survive.reshape(-1).take(nodes), 1.0)
     bounds = np.cumsum([0] + sizes)

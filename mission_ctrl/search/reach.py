@@ -365,116 +365,31 @@ class TiledReach(Reach):
             + self.corner_target.nbytes
         )
 
-    def steps(self, states, cells):
-        states = np.asarray(states, dtype=np.int64)
-        cells = np.asarray(cells, dtype=np.int64)
-        if states.ndim == 2 and cells.ndim == 2:  # every state against every cell
-            if states.shape[1] == 1 and cells.shape[0] == 1:
-                return self.steps_outer(states[:, 0], cells[0])
-            if states.shape[0] == 1 and cells.shape[1] == 1:
-                return self.steps_outer(states[0], cells[:, 0]).T
-        shape = np.broadcast_shapes(states.shape, cells.shape)
-        Lx, Ly, B = self.Lx, self.Ly, BAND
-        S, C = Lx * Ly * N_ORIENT, Lx * Ly
-        # decode each side at its own (unbroadcast) shape; only sums are full size
+    # Every table lookup is ``table.take(src + cell)``: a flat index made of a part that
+    # depends on the source state only and a part that depends on the cell only. Pairs add
+    # the two elementwise; blocks (every state against every cell) add them as an outer sum.
+
+    def _decode(self, states, cells):
+        S, C = self.Lx * self.Ly * N_ORIENT, self.Lx * self.Ly
         s_ok, c_ok = states < S, cells < C
         s = np.where(s_ok, states, 0)
         c = np.where(c_ok, cells, 0)
-        xs, ys, o = (s >> 3) % Lx, (s >> 3) // Lx, s & 7
-        xc, yc = c % Lx, c // Lx
-        W = 2 * Lx - 1
-        src = o * ((2 * Ly - 1) * W) + (Ly - 1 - ys) * W + (Lx - 1 - xs)
-        out = self.free.reshape(-1).take(src + (yc * W + xc))
-        near_s = (xs < B) | (xs >= Lx - B) | (ys < B) | (ys >= Ly - B)
-        near_c = (xc < B) | (xc >= Lx - B) | (yc < B) | (yc >= Ly - B)
-        idx = np.flatnonzero(np.broadcast_to(near_s, shape) | near_c)
-        if idx.size:
-            ks = np.broadcast_to(s, shape).flat[idx]
-            kc = np.broadcast_to(c, shape).flat[idx]
-            xs_, ys_, o_ = (ks >> 3) % Lx, (ks >> 3) // Lx, ks & 7
-            xc_, yc_ = kc % Lx, kc // Lx
-            ns = np.stack((xs_ < B, xs_ >= Lx - B, ys_ < B, ys_ >= Ly - B))
-            nc = np.stack((xc_ < B, xc_ >= Lx - B, yc_ < B, yc_ >= Ly - B))
-            fixed = self._near_edges(o_, xs_, ys_, xc_, yc_, ns, nc, out.flat[idx].astype(np.int64))
-            out.flat[idx] = np.minimum(fixed, UNREACHABLE)
-        if not (s_ok.all() and c_ok.all()):
-            out[~(s_ok & c_ok)] = UNREACHABLE
-        return out
+        src = ((s >> 3) % self.Lx, (s >> 3) // self.Lx, s & 7)  # xs, ys, o
+        return s_ok, c_ok, src, (c % self.Lx, c // self.Lx)
 
-    def steps_outer(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """``l`` of every state against every cell, ``(len(states), len(cells))``.
+    def _near(self, x, y) -> np.ndarray:
+        """Near the west, east, south, north edge, stacked on a first axis of 4."""
+        B = BAND
+        return np.stack((x < B, x >= self.Lx - B, y < B, y >= self.Ly - B))
 
-        The same rules as :meth:`steps`, by blocks: every table's flat index is a sum of a
-        part that depends on the source only and a part that depends on the cell only, so
-        each block (sources near an edge x all cells, all sources x cells in a corner, ...)
-        is one outer sum and one lookup.
-        """
-        Lx, Ly, B = self.Lx, self.Ly, BAND
-        S, C = Lx * Ly * N_ORIENT, Lx * Ly
-        s_ok, c_ok = states < S, cells < C
-        s = np.where(s_ok, states, 0)
-        c = np.where(c_ok, cells, 0)
-        xs, ys, o = (s >> 3) % Lx, (s >> 3) // Lx, s & 7
-        xc, yc = c % Lx, c // Lx
-        W = 2 * Lx - 1
-        free = self.free.reshape(-1).take(
-            (o * ((2 * Ly - 1) * W) + (Ly - 1 - ys) * W + (Lx - 1 - xs))[:, None]
-            + (yc * W + xc)[None, :]
-        )
-        ns = np.stack((xs < B, xs >= Lx - B, ys < B, ys >= Ly - B))
-        nc = np.stack((xc < B, xc >= Lx - B, yc < B, yc >= Ly - B))
-        corner_s = (ns[0] | ns[1]) & (ns[2] | ns[3])
-        corner_c = (nc[0] | nc[1]) & (nc[2] | nc[3])
-        if not (ns.any() or nc.any()):
-            out = free
-        else:
-            out = free.astype(np.int64)
-            bad = np.zeros(out.shape, dtype=bool)
-            for edge in range(4):
-                rows = np.flatnonzero(ns[edge] & ~corner_s)  # sources near this edge
-                if rows.size:
-                    d = self._edge_outer(edge, True, o[rows], xs[rows], ys[rows], xc, yc)
-                    out[rows] += d - free[rows]
-                    bad[rows] |= d == UNREACHABLE
-                cols = np.flatnonzero(nc[edge] & ~corner_c)  # cells near it, other sources
-                rows = np.flatnonzero(~ns[edge] & ~corner_s)
-                if cols.size and rows.size:
-                    d = self._edge_outer(edge, False, o[rows], xs[rows], ys[rows], xc[cols], yc[cols])
-                    block = np.ix_(rows, cols)
-                    out[block] += d - free[block]
-                    bad[block] |= d == UNREACHABLE
-            out[bad] = UNREACHABLE
-            for fx in (False, True):  # the corners, reflected onto the south-west one
-                for fy in (False, True):
-                    ox, oy = (ns[1] if fx else ns[0]), (ns[3] if fy else ns[2])
-                    rows = np.flatnonzero(ox & oy)
-                    if rows.size:
-                        a = _Reflect(self, fx, fy, o[rows], xs[rows], ys[rows], xc, yc)
-                        cs = self.corner_source
-                        out[rows] = cs.reshape(-1).take(
-                            (((a.ys * B + a.xs) * N_ORIENT + a.o) * C)[:, None]
-                            + (a.yc * Lx + a.xc)[None, :]
-                        )
-            for fx in (False, True):
-                for fy in (False, True):
-                    ox, oy = (nc[1] if fx else nc[0]), (nc[3] if fy else nc[2])
-                    cols = np.flatnonzero(ox & oy)
-                    if cols.size:
-                        a = _Reflect(self, fx, fy, o, xs, ys, xc[cols], yc[cols])
-                        ct = self.corner_target
-                        out[:, cols] = ct.reshape(-1).take(
-                            ((a.ys * Lx + a.xs) * N_ORIENT + a.o)[:, None]
-                            + ((a.yc * B + a.xc) * (C * N_ORIENT))[None, :]
-                        )
-        out = np.minimum(out, UNREACHABLE).astype(np.uint16)
-        if not (s_ok.all() and c_ok.all()):
-            out[~s_ok] = UNREACHABLE
-            out[:, ~c_ok] = UNREACHABLE
-        return out
+    def _free_parts(self, o, xs, ys, xc, yc):
+        W = 2 * self.Lx - 1
+        src = o * ((2 * self.Ly - 1) * W) + (self.Ly - 1 - ys) * W + (self.Lx - 1 - xs)
+        return self.free.reshape(-1), src, yc * W + xc
 
-    def _edge_outer(self, edge, source_near, o, xs, ys, xc, yc):
-        """Half-plane distances of edge 0..3 (west, east, south, north) for every given
-        source against every given cell, by the source-near or the target-near table."""
+    def _edge_parts(self, edge, source_near, o, xs, ys, xc, yc):
+        """Half-plane distance of edge 0..3 (west, east, south, north), by its source-near
+        or its target-near table."""
         Lx, Ly = self.Lx, self.Ly
         if edge == 1:
             xs, xc, o = Lx - 1 - xs, Lx - 1 - xc, mirror_x(o)
@@ -488,79 +403,141 @@ class TiledReach(Reach):
         P, A = t.P, t.A
         if source_near:  # near_source[o, p_s, k, p_c], k = a_c - a_s + A - 1
             src = ((o * BAND + p_s) * (2 * A - 1) + (A - 1) - a_s) * P
-            return t.near_source.reshape(-1).take(src[:, None] + (a_c * P + p_c)[None, :])
+            return t.near_source.reshape(-1), src, a_c * P + p_c
         # near_target[p_c, k, p_s, o]
         src = -a_s * (P * N_ORIENT) + p_s * N_ORIENT + o
-        cell = (p_c * (2 * A - 1) + a_c + A - 1) * (P * N_ORIENT)
-        return t.near_target.reshape(-1).take(src[:, None] + cell[None, :])
+        return t.near_target.reshape(-1), src, (p_c * (2 * A - 1) + a_c + A - 1) * (P * N_ORIENT)
 
-    def _near_edges(self, o, xs, ys, xc, yc, ns, nc, free):
-        Lx, Ly = self.Lx, self.Ly
+    def _corner_parts(self, target, fx, fy, o, xs, ys, xc, yc):
+        """The table of the corner cell (``target``) or corner state, for the corner
+        reflected by ``fx``, ``fy`` onto the south-west one."""
+        Lx, Ly, B, C = self.Lx, self.Ly, BAND, self.Lx * self.Ly
+        if fx:
+            o, xs, xc = mirror_x(o), Lx - 1 - xs, Lx - 1 - xc
+        if fy:
+            o, ys, yc = mirror_y(o), Ly - 1 - ys, Ly - 1 - yc
+        if target:  # corner_target[yc, xc, ys, xs, o]
+            return (self.corner_target.reshape(-1), (ys * Lx + xs) * N_ORIENT + o,
+                    (yc * B + xc) * (C * N_ORIENT))
+        # corner_source[ys, xs, o, yc, xc]
+        return self.corner_source.reshape(-1), ((ys * B + xs) * N_ORIENT + o) * C, yc * Lx + xc
+
+    @staticmethod
+    def _corners(near):
+        """(fx, fy, mask) of the four corner boxes, from the 4 near-edge flags."""
+        for fx in (False, True):
+            for fy in (False, True):
+                yield fx, fy, (near[1] if fx else near[0]) & (near[3] if fy else near[2])
+
+    def steps(self, states, cells):
+        states = np.asarray(states, dtype=np.int64)
+        cells = np.asarray(cells, dtype=np.int64)
+        if states.ndim == 2 and cells.ndim == 2:  # every state against every cell
+            if states.shape[1] == 1 and cells.shape[0] == 1:
+                return self.steps_outer(states[:, 0], cells[0])
+            if states.shape[0] == 1 and cells.shape[1] == 1:
+                return self.steps_outer(states[0], cells[:, 0]).T
+        shape = np.broadcast_shapes(states.shape, cells.shape)
+        # decode each side at its own (unbroadcast) shape; only sums are full size
+        s_ok, c_ok, (xs, ys, o), (xc, yc) = self._decode(states, cells)
+        table, src, cell = self._free_parts(o, xs, ys, xc, yc)
+        out = table.take(src + cell)
+        near_s = self._near(xs, ys).any(axis=0)
+        near_c = self._near(xc, yc).any(axis=0)
+        idx = np.flatnonzero(np.broadcast_to(near_s, shape) | near_c)
+        if idx.size:
+            pick = [np.broadcast_to(v, shape).flat[idx] for v in (o, xs, ys, xc, yc)]
+            fixed = self._near_edges(*pick, out.flat[idx].astype(np.int64))
+            out.flat[idx] = np.minimum(fixed, UNREACHABLE)
+        if not (s_ok.all() and c_ok.all()):
+            out[~(s_ok & c_ok)] = UNREACHABLE
+        return out
+
+    def _near_edges(self, o, xs, ys, xc, yc, free):
+        """Pairs with an end near an edge: the corner tables, else the added delays."""
+        ns, nc = self._near(xs, ys), self._near(xc, yc)
         res = free.copy()
         corner_c = (nc[0] | nc[1]) & (nc[2] | nc[3])
         corner_s = (ns[0] | ns[1]) & (ns[2] | ns[3]) & ~corner_c
-        for mask, table in ((corner_c, "target"), (corner_s, "source")):
-            k = np.flatnonzero(mask)
-            if not k.size:
-                continue
-            near = nc if table == "target" else ns
-            fx, fy = near[1, k], near[3, k]  # reflect that corner onto the south-west one
-            o2 = np.where(fx, mirror_x(o[k]), o[k])
-            o2 = np.where(fy, mirror_y(o2), o2)
-            xs2 = np.where(fx, Lx - 1 - xs[k], xs[k])
-            xc2 = np.where(fx, Lx - 1 - xc[k], xc[k])
-            ys2 = np.where(fy, Ly - 1 - ys[k], ys[k])
-            yc2 = np.where(fy, Ly - 1 - yc[k], yc[k])
-            if table == "target":
-                res[k] = self.corner_target[yc2, xc2, ys2, xs2, o2]
-            else:
-                res[k] = self.corner_source[ys2, xs2, o2, yc2, xc2]
         k = np.flatnonzero(~corner_c & ~corner_s)
         if k.size:
-            o_, xs_, ys_, xc_, yc_ = o[k], xs[k], ys[k], xc[k], yc[k]
-            f = free[k]
-            total = f.copy()
+            total = free[k].copy()
             unreachable = np.zeros(k.size, dtype=bool)
             for edge in range(4):
                 ks, kc = ns[edge, k], nc[edge, k]
-                j = np.flatnonzero(ks | kc)
-                if not j.size:
-                    continue
-                d = self._edge_steps(edge, o_[j], xs_[j], ys_[j], xc_[j], yc_[j], ks[j])
-                unreachable[j] |= d == UNREACHABLE
-                total[j] += d - f[j]
+                for source_near, sel in ((True, ks), (False, kc & ~ks)):
+                    j = np.flatnonzero(sel)
+                    if j.size:
+                        q = k[j]
+                        table, src, cell = self._edge_parts(
+                            edge, source_near, o[q], xs[q], ys[q], xc[q], yc[q]
+                        )
+                        d = table.take(src + cell)
+                        unreachable[j] |= d == UNREACHABLE
+                        total[j] += d - free[q]
             res[k] = np.where(unreachable, UNREACHABLE, total)
+        for target, mask, near in ((False, corner_s, ns), (True, corner_c, nc)):
+            for fx, fy, box in self._corners(near):
+                q = np.flatnonzero(mask & box)
+                if q.size:
+                    table, src, cell = self._corner_parts(
+                        target, fx, fy, o[q], xs[q], ys[q], xc[q], yc[q]
+                    )
+                    res[q] = table.take(src + cell)
         return res
 
-    def _edge_steps(self, edge, o, xs, ys, xc, yc, source_near):
-        """Half-plane distance for edge 0..3 = west, east, south, north."""
-        Lx, Ly = self.Lx, self.Ly
-        if edge == 1:
-            xs, xc, o = Lx - 1 - xs, Lx - 1 - xc, mirror_x(o)
-        elif edge == 3:
-            ys, yc, o = Ly - 1 - ys, Ly - 1 - yc, mirror_y(o)
-        if edge in (0, 1):
-            t, p_s, p_c, k = self.x_edge, xs, xc, yc - ys + Ly - 1
-        else:  # transpose: the south edge becomes the west edge of a Ly x Lx grid
-            t, p_s, p_c, k = self.y_edge, ys, yc, xc - xs + Lx - 1
-            o = transpose_o(o)
-        out = np.empty(o.size, dtype=np.int64)
-        a = np.flatnonzero(source_near)
-        b = np.flatnonzero(~source_near)
-        out[a] = t.near_source[o[a], p_s[a], k[a], p_c[a]]
-        out[b] = t.near_target[p_c[b], k[b], p_s[b], o[b]]
+    def steps_outer(self, states: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``l`` of every state against every cell, ``(len(states), len(cells))``: the
+        rules of :meth:`steps` by blocks (sources near an edge x all cells, all sources x
+        cells in a corner, ...), each one outer sum and one lookup."""
+        s_ok, c_ok, (xs, ys, o), (xc, yc) = self._decode(states, cells)
+
+        def block(parts):
+            table, src, cell = parts
+            return table.take(src[:, None] + cell[None, :])
+
+        free = block(self._free_parts(o, xs, ys, xc, yc))
+        ns, nc = self._near(xs, ys), self._near(xc, yc)
+        if not (ns.any() or nc.any()):
+            out = free
+        else:
+            corner_s = (ns[0] | ns[1]) & (ns[2] | ns[3])
+            corner_c = (nc[0] | nc[1]) & (nc[2] | nc[3])
+            out = free.astype(np.int64)
+            bad = np.zeros(out.shape, dtype=bool)
+            for edge in range(4):
+                rows = np.flatnonzero(ns[edge] & ~corner_s)  # sources near this edge
+                if rows.size:
+                    d = block(self._edge_parts(edge, True, o[rows], xs[rows], ys[rows], xc, yc))
+                    out[rows] += d - free[rows]
+                    bad[rows] |= d == UNREACHABLE
+                cols = np.flatnonzero(nc[edge] & ~corner_c)  # cells near it, other sources
+                rows = np.flatnonzero(~ns[edge] & ~corner_s)
+                if cols.size and rows.size:
+                    d = block(self._edge_parts(
+                        edge, False, o[rows], xs[rows], ys[rows], xc[cols], yc[cols]
+                    ))
+                    at = np.ix_(rows, cols)
+                    out[at] += d - free[at]
+                    bad[at] |= d == UNREACHABLE
+            out[bad] = UNREACHABLE
+            for fx, fy, box in self._corners(ns):
+                rows = np.flatnonzero(box)
+                if rows.size:
+                    out[rows] = block(self._corner_parts(
+                        False, fx, fy, o[rows], xs[rows], ys[rows], xc, yc
+                    ))
+            for fx, fy, box in self._corners(nc):  # a corner target takes precedence
+                cols = np.flatnonzero(box)
+                if cols.size:
+                    out[:, cols] = block(self._corner_parts(
+                        True, fx, fy, o, xs, ys, xc[cols], yc[cols]
+                    ))
+        out = np.minimum(out, UNREACHABLE).astype(np.uint16)
+        if not (s_ok.all() and c_ok.all()):
+            out[~s_ok] = UNREACHABLE
+            out[:, ~c_ok] = UNREACHABLE
         return out
-
-
-class _Reflect:
-    """Sources and cells of one corner's block, reflected onto the south-west corner."""
-
-    def __init__(self, r: "TiledReach", fx: bool, fy: bool, o, xs, ys, xc, yc) -> None:
-        if fx:
-            o, xs, xc = mirror_x(o), r.Lx - 1 - xs, r.Lx - 1 - xc
-        if fy:
-            o, ys, yc = mirror_y(o), r.Ly - 1 - ys, r.Ly - 1 - yc
-        self.o, self.xs, self.ys, self.xc, self.yc = o, xs, ys, xc, yc
 
 
 @lru_cache(maxsize=4)
