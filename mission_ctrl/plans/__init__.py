@@ -20,9 +20,9 @@ from .geojson import (Feature, dumps_geojson, feature_collection, features_from_
                       loads_geojson, read_geojson, same_features, write_geojson)
 from .geometry import (cell_polygon, cell_centres, cells_outline, convex_hull, region_cells,
                        region_outline, search_area_fence, threat_fences)
-from .model import (GLOBAL_FRAMES, FenceCircle, FencePolygon, GeoPoint, MissionItem, Plan,
-                    PlanFormatError, fence_from_items, from_int_frame, rtl_item, search_mission,
-                    takeoff_item, to_int_frame, waypoint_item)
+from .files import PlanFormatError
+from .items import GLOBAL_FRAMES, MissionItem, from_int_frame, rtl_item, takeoff_item, to_int_frame, waypoint_item
+from .model import FenceCircle, FencePolygon, GeoPoint, Plan, fence_from_items, keeps_home_as_item0, search_mission
 from .qgc_plan import dumps_plan, loads_plan, plan_from_json, plan_to_json, read_plan, write_plan
 from .wpl import dumps_waypoints, loads_waypoints, read_waypoints, write_waypoints
 

@@ -18,7 +18,8 @@ from mission_ctrl.geo import GeoGrid
 from .geojson import Feature
 from .geometry import (cell_centres, cell_polygon, cell_xy, region_cells, region_outline,
                        search_area_fence, threat_fences, vertices_latlon)
-from .model import GLOBAL_FRAMES, GeoPoint, Plan, search_mission
+from .items import GLOBAL_FRAMES
+from .model import GeoPoint, Plan, search_mission
 
 mavlink = mavutil.mavlink
 

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from .model import LatLon, PlanFormatError, position_problem
-from .qgc_plan import loads_json, read_text, write_text_atomic
+from .files import PlanFormatError, loads_json, read_text, write_text_atomic
+from .items import LatLon, position_problem
 
 GEOMETRIES = ("Point", "LineString", "Polygon")
 

@@ -20,7 +20,8 @@ import numpy as np
 from mission_ctrl.geo import GeoGrid
 from mission_ctrl.search.maps import attack_region
 
-from .model import FencePolygon, LatLon
+from .items import LatLon
+from .model import FencePolygon
 
 Cell = tuple[int, int]
 Vertex = tuple[int, int]

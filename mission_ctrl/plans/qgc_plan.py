@@ -23,14 +23,14 @@ from __future__ import annotations
 import json
 import math
 import os
-import secrets
 from pathlib import Path
 from typing import Any
 
 from pymavlink import mavutil
 
-from .model import (GLOBAL_FRAMES, FenceCircle, FencePolygon, GeoPoint, MissionItem, Plan,
-                    PlanFormatError, position_problem)
+from .files import PlanFormatError, loads_json, read_text, write_text_atomic
+from .items import GLOBAL_FRAMES, MissionItem, position_problem
+from .model import FenceCircle, FencePolygon, GeoPoint, Plan
 
 mavlink = mavutil.mavlink
 
@@ -131,20 +131,6 @@ def dumps_plan(plan: Plan) -> str:
     return json.dumps(plan_to_json(plan), indent=4, sort_keys=True, allow_nan=False) + "\n"
 
 
-def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write a file whole or not at all: a temporary file beside it, renamed into place."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-    try:
-        with open(tmp, "x", encoding="utf-8", newline="") as f:  # "x": mode from the umask, never clobbers
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
-
-
 def write_plan(plan: Plan, path: str | os.PathLike) -> Path:
     """Write ``plan`` as a QGroundControl ``.plan`` file."""
     return write_text_atomic(path, dumps_plan(plan))
@@ -226,38 +212,7 @@ def plan_from_json(obj: Any, source: str = "<plan>") -> Plan:
                              "mission.plannedHomePosition", altitude=True))
     items = [_read_item(r, v, i) for i, v in enumerate(r.get(mission, "items", "mission", list))]
 
-    polygons: list[FencePolygon] = []
-    circles: list[FenceCircle] = []
-    breach = None
-    fence = r.get(obj, "geoFence", top, dict, required=False)
-    if fence is not None:
-        r.version(fence, "geoFence", GEOFENCE_VERSION)
-        for i, p in enumerate(r.get(fence, "polygons", "geoFence", list)):
-            where = f"geoFence.polygons[{i}]"
-            if not isinstance(p, dict):
-                raise r.fail(where, "a polygon must be an object")
-            r.version(p, where, FENCE_SHAPE_VERSION)
-            inclusion = r.get(p, "inclusion", where, bool)
-            verts = r.get(p, "polygon", where, list)
-            if len(verts) < 3:
-                raise r.fail(where, f"{len(verts)} vertices, a polygon needs at least 3")
-            polygons.append(FencePolygon(tuple(r.point(v, f"{where}.polygon[{j}]", altitude=False)
-                                               for j, v in enumerate(verts)), inclusion))
-        for i, c in enumerate(r.get(fence, "circles", "geoFence", list)):
-            where = f"geoFence.circles[{i}]"
-            if not isinstance(c, dict):
-                raise r.fail(where, "a circle must be an object")
-            inclusion = r.get(c, "inclusion", where, bool)
-            circle = r.get(c, "circle", where, dict)
-            center = r.point(r.get(circle, "center", where + ".circle", list), where + ".circle.center",
-                             altitude=False)
-            radius = float(r.get(circle, "radius", where + ".circle", float))
-            if not radius > 0:
-                raise r.fail(where, f"radius {radius} must be > 0 metres")
-            circles.append(FenceCircle(center, radius, inclusion))
-        if "breachReturn" in fence:
-            breach = GeoPoint(*r.point(fence["breachReturn"], "geoFence.breachReturn", altitude=True))
-
+    polygons, circles, breach = _read_geofence(r, r.get(obj, "geoFence", top, dict, required=False))
     rally: list[GeoPoint] = []
     rp = r.get(obj, "rallyPoints", top, dict, required=False)
     if rp is not None:
@@ -268,6 +223,43 @@ def plan_from_json(obj: Any, source: str = "<plan>") -> Plan:
     return Plan(items, home, vehicle_type=vehicle, firmware_type=firmware, cruise_speed=cruise,
                 hover_speed=hover, polygons=polygons, circles=circles, rally_points=rally,
                 breach_return=breach)
+
+
+def _read_geofence(r: _Reader, fence: dict | None
+                   ) -> tuple[list[FencePolygon], list[FenceCircle], GeoPoint | None]:
+    """Polygons, circles and breach return of a ``geoFence`` object (none if it is absent)."""
+    polygons: list[FencePolygon] = []
+    circles: list[FenceCircle] = []
+    breach = None
+    if fence is None:
+        return polygons, circles, breach
+    r.version(fence, "geoFence", GEOFENCE_VERSION)
+    for i, p in enumerate(r.get(fence, "polygons", "geoFence", list)):
+        where = f"geoFence.polygons[{i}]"
+        if not isinstance(p, dict):
+            raise r.fail(where, "a polygon must be an object")
+        r.version(p, where, FENCE_SHAPE_VERSION)
+        inclusion = r.get(p, "inclusion", where, bool)
+        verts = r.get(p, "polygon", where, list)
+        if len(verts) < 3:
+            raise r.fail(where, f"{len(verts)} vertices, a polygon needs at least 3")
+        polygons.append(FencePolygon(tuple(r.point(v, f"{where}.polygon[{j}]", altitude=False)
+                                           for j, v in enumerate(verts)), inclusion))
+    for i, c in enumerate(r.get(fence, "circles", "geoFence", list)):
+        where = f"geoFence.circles[{i}]"
+        if not isinstance(c, dict):
+            raise r.fail(where, "a circle must be an object")
+        inclusion = r.get(c, "inclusion", where, bool)
+        circle = r.get(c, "circle", where, dict)
+        center = r.point(r.get(circle, "center", where + ".circle", list), where + ".circle.center",
+                         altitude=False)
+        radius = float(r.get(circle, "radius", where + ".circle", float))
+        if not radius > 0:
+            raise r.fail(where, f"radius {radius} must be > 0 metres")
+        circles.append(FenceCircle(center, radius, inclusion))
+    if "breachReturn" in fence:
+        breach = GeoPoint(*r.point(fence["breachReturn"], "geoFence.breachReturn", altitude=True))
+    return polygons, circles, breach
 
 
 def _read_item(r: _Reader, v: Any, i: int) -> MissionItem:
@@ -307,30 +299,9 @@ def _read_item(r: _Reader, v: Any, i: int) -> MissionItem:
     return item
 
 
-def loads_json(text: str, source: str) -> Any:
-    """Strict JSON (NaN and Infinity refused); PlanFormatError naming ``source`` and the place."""
-    def no_constants(name: str) -> None:
-        raise ValueError(f"{name} is not valid JSON")
-    try:
-        return json.loads(text, parse_constant=no_constants)
-    except json.JSONDecodeError as e:
-        raise PlanFormatError(source, f"line {e.lineno} column {e.colno}", f"invalid JSON: {e.msg}") from None
-    except ValueError as e:
-        raise PlanFormatError(source, "", f"invalid JSON: {e}") from None
-
-
 def loads_plan(text: str, source: str = "<plan>") -> Plan:
     """A Plan from the text of a ``.plan`` file; raises PlanFormatError naming ``source``."""
     return plan_from_json(loads_json(text, source), source)
-
-
-def read_text(path: str | os.PathLike) -> str:
-    """A file's UTF-8 text; undecodable bytes are a PlanFormatError."""
-    data = Path(path).read_bytes()
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise PlanFormatError(str(path), f"byte {e.start}", "not UTF-8 text") from None
 
 
 def read_plan(path: str | os.PathLike) -> Plan:

@@ -14,7 +14,8 @@ from coopsearch_dialect import mavlink
 
 from ..link import GroundLink, LinkError
 from ..link.mission import DownloadTx, UploadTx
-from .model import MissionItem, Plan, from_int_frame, to_int_frame
+from .items import MissionItem, from_int_frame, to_int_frame
+from .model import GeoPoint, Plan
 
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
 RALLY = mavlink.MAV_MISSION_TYPE_RALLY
@@ -84,7 +85,6 @@ def download(link: GroundLink, sysid: int, timeout: float = 60.0, **plan_kwargs)
 def _home(link: GroundLink, sysid: int, items: Sequence[MissionItem]):
     """The vehicle's home (HOME_POSITION, asked for if need be), else the first position."""
     from ..link.command import CommandTx
-    from .model import GeoPoint
 
     v = link.vehicles[sysid]
     if v.home is None:

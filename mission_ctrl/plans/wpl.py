@@ -22,8 +22,9 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
-from .model import GLOBAL_FRAMES, GeoPoint, MissionItem, Plan, PlanFormatError, position_problem
-from .qgc_plan import read_text, write_text_atomic
+from .files import PlanFormatError, read_text, write_text_atomic
+from .items import GLOBAL_FRAMES, MissionItem, position_problem
+from .model import GeoPoint, Plan
 
 mavlink = mavutil.mavlink
 

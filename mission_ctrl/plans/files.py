@@ -1,0 +1,57 @@
+"""Plan files as text: the error every reader raises, UTF-8 reading, strict JSON, whole writes.
+
+Every format module reads and writes through these, so that a file is either written whole
+or not at all, and a file that does not read cleanly is one :class:`PlanFormatError` naming
+the file, the place and the problem.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+from pathlib import Path
+from typing import Any
+
+
+class PlanFormatError(ValueError):
+    """A plan file that did not read cleanly: one line naming the file, the place and the problem."""
+
+    def __init__(self, source: str, where: str, problem: str) -> None:
+        self.source, self.where, self.problem = source, where, problem
+        super().__init__(f"{source}: {where}: {problem}" if where else f"{source}: {problem}")
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write a file whole or not at all: a temporary file beside it, renamed into place."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+    try:
+        with open(tmp, "x", encoding="utf-8", newline="") as f:  # "x": mode from the umask, never clobbers
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_text(path: str | os.PathLike) -> str:
+    """A file's UTF-8 text; undecodable bytes are a PlanFormatError."""
+    data = Path(path).read_bytes()
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise PlanFormatError(str(path), f"byte {e.start}", "not UTF-8 text") from None
+
+
+def loads_json(text: str, source: str) -> Any:
+    """Strict JSON (NaN and Infinity refused); PlanFormatError naming ``source`` and the place."""
+    def no_constants(name: str) -> None:
+        raise ValueError(f"{name} is not valid JSON")
+    try:
+        return json.loads(text, parse_constant=no_constants)
+    except json.JSONDecodeError as e:
+        raise PlanFormatError(source, f"line {e.lineno} column {e.colno}", f"invalid JSON: {e.msg}") from None
+    except ValueError as e:
+        raise PlanFormatError(source, "", f"invalid JSON: {e}") from None
