@@ -11,8 +11,8 @@ from pl_samples import GRIDS, PLANS
 from pymavlink import mavutil
 
 from mission_ctrl.plans import (FencePolygon, GeoPoint, MissionItem, Plan, cells_outline, convex_hull,
-                                fence_from_items, from_int_frame, grid_search_plan, region_cells,
-                                region_outline, search_mission, threat_fences, to_int_frame)
+                                fence_from_items, from_int_frame, grid_search_plan, keeps_home_as_item0,
+                                region_cells, region_outline, search_mission, threat_fences, to_int_frame)
 from mission_ctrl.search.maps import attack_region
 
 ml = mavutil.mavlink
@@ -65,6 +65,18 @@ def test_vehicle_items_put_home_at_zero_for_ardupilot_and_leave_it_out_for_px4()
     px4 = replace(plan, firmware_type=ml.MAV_AUTOPILOT_PX4).vehicle_items()
     assert [it.seq for it in px4] == list(range(len(plan.items)))
     assert all(a.matches(b, ignore_seq=True) for a, b in zip(px4, plan.items))
+
+
+@pytest.mark.parametrize("firmware, with_home", [(ml.MAV_AUTOPILOT_ARDUPILOTMEGA, True),
+                                                  (ml.MAV_AUTOPILOT_PX4, False),
+                                                  (ml.MAV_AUTOPILOT_GENERIC, False)])
+def test_only_ardupilot_keeps_home_as_item0_and_vehicle_items_number_by_it(firmware, with_home):
+    assert keeps_home_as_item0(firmware) is with_home
+    plan = replace(PLANS["rich_hand_made"], firmware_type=firmware)
+    items = plan.vehicle_items()
+    assert len(items) == len(plan.items) + with_home
+    assert items[0].matches(plan.home_item(0)) is with_home
+    assert [it.seq for it in items] == list(range(len(items)))
 
 
 @pytest.mark.parametrize("with_home", [True, False])
