@@ -1,4 +1,4 @@
-"""``QGC WPL 110`` text missions (``.waypoints``), ArduPilot's convention.
+"""``QGC WPL 110`` text missions (``.waypoints``, also ``.txt`` and ``.mission``), ArduPilot's convention.
 
 The first line is ``QGC WPL 110``; every further line one item, 12 tab-separated columns::
 
