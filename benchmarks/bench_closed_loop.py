@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mission_ctrl.scenario import apply_sets, preset
+from sim_bridge.scenario import apply_sets, preset
 from sim_bridge.closed_loop import LoopOptions, run_mavlink
 from sim_bridge.single_run import run_direct
 

@@ -25,7 +25,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from mission_ctrl.scenario import preset  # noqa: E402
+from sim_bridge.scenario import preset  # noqa: E402
 from sim_bridge.direct import run_reference  # noqa: E402
 from sim_bridge.experiment import run_strategy  # noqa: E402
 
@@ -48,7 +48,7 @@ def main() -> int:
     def experiment() -> tuple[float, float, int]:
         t0 = time.perf_counter()
         coop_time, coop_dec = 0.0, 0
-        for name in s.strategies:
+        for name in s.experiment.strategies:
             t1 = time.perf_counter()
             r = run_strategy(s, name)
             if name == "cooperative":

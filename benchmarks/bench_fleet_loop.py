@@ -36,7 +36,7 @@ import threading
 import time
 from pathlib import Path
 
-from mission_ctrl.scenario import apply_sets, preset
+from sim_bridge.scenario import apply_sets, preset
 from mission_ctrl.search.grid import make_grid
 from sim_bridge.closed_loop import LoopOptions, run_mavlink
 from sim_bridge.single_run import run_direct
@@ -202,13 +202,13 @@ def main() -> int:
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="coopsearch-bench-fleet-"))
     s = scenario(args.vehicles, args.side, args.steps)
-    print(f"scenario: {s.N} vehicles, {s.Lx}x{s.Ly} cells, {s.targets} targets, {s.M} threats, "
-          f"{s.T_f} steps, seed {args.seed}, cooperative (T = {s.T})")
+    print(f"scenario: {s.search.N} vehicles, {s.search.Lx}x{s.search.Ly} cells, {s.world.targets} targets, {s.world.M} threats, "
+          f"{s.search.T_f} steps, seed {args.seed}, cooperative (T = {s.search.T})")
 
     t0 = time.perf_counter()
-    make_grid(s.Lx, s.Ly).reach()
+    make_grid(s.search.Lx, s.search.Ly).reach()
     tables = time.perf_counter() - t0
-    print(f"planner tables for {s.Lx}x{s.Ly} (once per grid size, shared): {tables:.2f} s")
+    print(f"planner tables for {s.search.Lx}x{s.search.Ly} (once per grid size, shared): {tables:.2f} s")
 
     d, m = tmp / "direct", tmp / "lockstep"
     direct, _ = timed_run(lambda cb: run_direct(s, "cooperative", args.seed, d, cb), d)
@@ -227,12 +227,12 @@ def main() -> int:
           f"total {lock['total_s']:.1f} s")
     print(f"  ratio lockstep / direct, per step (medians): {ratio:.1f}x")
     print(f"  link: {summary['link']['received']} messages received, {summary['link']['sent']} sent; "
-          f"{alive} of {s.N} vehicles alive at the end")
+          f"{alive} of {s.search.N} vehicles alive at the end")
     print(f"run.csv identical: {same}")
 
     result = {
-        "scenario": {"N": s.N, "Lx": s.Lx, "Ly": s.Ly, "targets": s.targets, "M": s.M,
-                     "T_f": s.T_f, "seed": args.seed, "strategy": "cooperative"},
+        "scenario": {"N": s.search.N, "Lx": s.search.Lx, "Ly": s.search.Ly, "targets": s.world.targets, "M": s.world.M,
+                     "T_f": s.search.T_f, "seed": args.seed, "strategy": "cooperative"},
         "tables_s": tables, "direct": direct, "lockstep": lock, "ratio_per_step": ratio,
         "run_csv_identical": same, "link": summary["link"], "alive": alive,
     }

@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 
 def _scenario(L: int, N: int, T: int, T_f: int):
-    from mission_ctrl.scenario import from_dict, preset
+    from sim_bridge.scenario import from_dict, preset
 
     return from_dict(
         {"Lx": L, "Ly": L, "N": N, "targets": L * L // 20, "M": max(1, L * L // 80), "T": T,

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mission_ctrl.scenario import apply_sets, preset
+from sim_bridge.scenario import apply_sets, preset
 from sim_bridge import sweep as sw
 
 
@@ -29,7 +29,7 @@ def main() -> int:
     base = apply_sets(preset("paper"), [f"runs={args.runs}", f"T_f={args.steps}"])
     vary = sw.parse_vary(["w_c=0,1"])
     tasks = sw.plan_tasks(base, vary)
-    total_runs = len(sw.settings(vary)) * len(base.strategies) * base.runs
+    total_runs = len(sw.settings(vary)) * len(base.experiment.strategies) * base.experiment.runs
     tmp = Path(tempfile.mkdtemp(prefix="coopsearch-sweep-"))
 
     t0 = time.perf_counter()

@@ -1,30 +1,21 @@
-"""``coopsearch``: the one command for users.
+"""``coopsearch-ground``: the ground side alone, for real vehicles and no simulator.
 
 Subcommands:
-  experiment  Monte Carlo of the paper's strategies (direct runner), with figures
-  run         one mission, in memory or over MAVLink, with its folder of results
-  demo        the paper's search flown by 5 built-in fake autopilots over MAVLink
-  sweep       the experiment over a grid of parameter values (local cores or Dask)
-  plan        an open-loop plan as mission files, with its expected coverage
-  upload      send a .plan or .waypoints mission to a vehicle, and check it reads back
-  download    fetch a vehicle's mission into a .plan or .waypoints file
-  scenario    print a resolved scenario as TOML (a starting point for --scenario FILE)
+  upload      send a mission file to a vehicle, and check it reads back
+  download    fetch a vehicle's mission into a mission file
 
-Bad input (a scenario that breaks a rule, a misspelt key, an unreadable file) ends with
-one line on stderr and exit status 2; nothing runs before the scenario is valid.
+The simulator's ``coopsearch`` command offers these too, beside its own. Bad input ends
+with one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-
-import numpy as np
-import time
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
-from . import scenario as sc
+from .config import ConfigError
 from .link.base import LinkError
 from .link.flavours import FlavourError
 from .link.transport import EndpointError
@@ -36,93 +27,7 @@ class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
-def _add_scenario_args(p: argparse.ArgumentParser) -> None:
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--preset", metavar="NAME", help="built-in scenario (default: paper)")
-    src.add_argument("--scenario", metavar="FILE", type=Path, help="scenario TOML file")
-    p.add_argument(
-        "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-        help="override a scenario key, e.g. --set T=4 --set pkill=0.1 (repeatable)",
-    )
-
-
-def _resolve(args: argparse.Namespace, extra: dict | None = None) -> sc.Scenario:
-    if args.scenario is not None:
-        base = sc.load(args.scenario)
-    else:
-        base = sc.preset(args.preset or "paper")
-    s = sc.apply_sets(base, args.sets)
-    if extra:
-        s = sc.from_dict({k: v for k, v in extra.items() if v is not None}, s)
-    return s
-
-
-def _out_folder(out: Path | None, kind: str) -> Path:
-    """``--out``, or a new folder here named for the command and the time."""
-    out = out or Path(f"coopsearch-{kind}-{time.strftime('%Y%m%d-%H%M%S')}")
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out {out}: exists and is not a folder")
-    return out
-
-
-def cmd_scenario(args: argparse.Namespace) -> int:
-    s = _resolve(args)
-    sys.stdout.write(s.to_toml())
-    return 0
-
-
-def cmd_experiment(args: argparse.Namespace) -> int:
-    from sim_bridge import experiment as ex
-
-    strategies = args.strategies.split(",") if args.strategies else None
-    s = _resolve(args, {"runs": args.runs, "seed": args.seed, "strategies": strategies})
-    if args.ablation:
-        s = sc.validate(ex.ablation_scenario(s))
-    out = _out_folder(args.out, "experiment")
-
-    from tqdm import tqdm
-
-    batches = -(-s.runs // ex.BATCH)
-    bar = tqdm(
-        total=len(s.strategies) * batches * s.T_f, unit="step", disable=args.quiet or None,
-        desc="experiment", dynamic_ncols=True,
-    )
-    current = {"name": None}
-
-    def on_step(strategy: str, t: int) -> None:
-        if current["name"] != strategy:
-            current["name"] = strategy
-            bar.set_postfix_str(strategy)
-        bar.update(1)
-
-    t0 = time.perf_counter()
-    try:
-        results = ex.run_experiment(s, out, on_step=on_step)
-    finally:
-        bar.close()
-    elapsed = time.perf_counter() - t0
-    print(f"\n{s.name}: {s.runs} runs x {s.T_f} steps, seed {s.seed}, {elapsed:.2f} s")
-    print(f"values at t = {s.T_f} (mean ± 95% half-width):")
-    print(ex.final_table(results))
-    by_name = {r.strategy: r for r in results}
-    wanted = [("cooperative", "greedy"), ("greedy", "random")]
-    wanted += [(v, "cooperative") for v in by_name if v.startswith("cooperative:")]
-    pairs = [(a, b) for a, b in wanted if a in by_name and b in by_name]
-    if pairs and s.runs > 1:
-        print("\npaired differences on the same environments (found; uncertainty):")
-        for a, b in pairs:
-            f = ex.paired_comparison(by_name[a], by_name[b], "found")
-            u = ex.paired_comparison(by_name[b], by_name[a], "uncertainty")
-            print(
-                f"  {a} - {b}: found {f['mean']:+.2f} (t = {f['t']:.1f}, "
-                f"{f['wins']} wins / {f['losses']} losses); uncertainty "
-                f"{-u['mean']:+.4f} (t = {u['t']:.1f})"
-            )
-    print(f"\nwrote {out}/: summary.csv runs.csv config.toml figures.png")
-    return 0
-
-
-def _probability(text: str) -> float:
+def probability(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
@@ -132,7 +37,7 @@ def _probability(text: str) -> float:
     return v
 
 
-def _nonnegative(text: str) -> float:
+def nonnegative(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
@@ -142,155 +47,11 @@ def _nonnegative(text: str) -> float:
     return v
 
 
-def _positive(text: str) -> float:
-    v = _nonnegative(text)
+def positive(text: str) -> float:
+    v = nonnegative(text)
     if v == 0.0:
         raise argparse.ArgumentTypeError("must be > 0")
     return v
-
-
-def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("MAVLink transport")
-    clock = g.add_mutually_exclusive_group()
-    clock.add_argument("--lockstep", action="store_true",
-                       help="the world waits for the planner at every step (the default; "
-                       "deterministic, equal to --transport direct)")
-    clock.add_argument("--speedup", type=_positive, metavar="X",
-                       help="free-running clock at X times real time")
-    g.add_argument("--loss", type=_probability, default=0.0, metavar="P",
-                   help="packet loss each way injected in the built-in vehicles")
-    g.add_argument("--latency-ms", type=_nonnegative, default=0.0, metavar="MS",
-                   help="latency injected in the built-in vehicles")
-    g.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
-                   help="flavour of the built-in vehicles")
-    g.add_argument("--vehicle", choices=("copter",), default="copter",
-                   help="kind of the built-in vehicles")
-    g.add_argument("--gcs", metavar="ENDPOINT",
-                   help="also show the team to a ground station, e.g. udpout:127.0.0.1:14550 "
-                   "(QGroundControl) or udpout:127.0.0.1:14551 (MAVProxy --master=udpin:...)")
-    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
-                   help="fly external autopilots at these endpoints instead (repeatable)")
-
-
-def cmd_demo(args: argparse.Namespace) -> int:
-    args.out = _out_folder(args.out, "demo")
-    return cmd_run(args)
-
-
-def _progress_bar(total: int, quiet: bool, desc: str):
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="step", disable=quiet or None, desc=desc, dynamic_ncols=True)
-
-
-def cmd_run(args: argparse.Namespace) -> int:
-    s = _resolve(args, {"T_f": args.steps, "seed": args.seed})
-    sc.parse_strategy(args.strategy)  # refuse an unknown strategy before anything runs
-    out = _out_folder(args.out, "run")
-    bar = _progress_bar(s.T_f, args.quiet, f"{args.strategy} ({args.transport})")
-
-    def progress(t: int, m: dict, extra: str = "") -> None:
-        bar.n = t
-        post = f"found {int(m['found'][0])} alive {int(m['alive'][0])} U {float(m['uncertainty'][0]):.3f}"
-        bar.set_postfix_str(f"{post} {extra}".strip(), refresh=True)
-        if bar.disable and not args.quiet and (t % 25 == 0 or t == s.T_f):
-            print(f"step {t}/{s.T_f}  {post}  {extra}".rstrip(), flush=True)
-
-    try:
-        if args.transport == "direct":
-            from sim_bridge.single_run import run_direct
-
-            summary = run_direct(s, args.strategy, s.seed, out, progress)
-        else:
-            from sim_bridge.closed_loop import LoopOptions, run_mavlink
-
-            if args.connect and (args.loss or args.latency_ms):
-                raise CliError("--loss and --latency-ms act on the built-in vehicles, "
-                               "not on external ones (--connect)")
-            opts = LoopOptions(
-                lockstep=args.speedup is None, speedup=args.speedup or 10.0, loss=args.loss,
-                latency_ms=args.latency_ms, autopilot=args.autopilot, vehicle=args.vehicle,
-                gcs=args.gcs, connect=tuple(args.connect),
-            )
-            summary = run_mavlink(s, args.strategy, s.seed, out, opts, progress,
-                                  log=None if args.quiet else (lambda m: bar.write(f"  {m}")))
-    finally:
-        bar.close()
-    f = summary["final"]
-    print(
-        f"{s.name}, {args.strategy}, seed {s.seed}, {summary['transport']}: t = {summary['steps_done']}"
-        f"  found {f['found']} ({f['true']} true, {f['false']} false)  uncertainty "
-        f"{f['uncertainty']:.4f}  alive {f['alive']}/{s.N}"
-    )
-    print(f"wrote {out}/: run.csv summary.json config.toml map.png, vehicle-N.plan / "
-          f".waypoints (flown paths) and search.geojson")
-    if summary.get("error"):
-        print(f"coopsearch: error: {summary['error']}", file=sys.stderr)
-        return 1
-    return 0
-
-
-def cmd_sweep(args: argparse.Namespace) -> int:
-    from sim_bridge import sweep as sw
-
-    strategies = args.strategies.split(",") if args.strategies else None
-    s = _resolve(args, {"runs": args.runs, "seed": args.seed, "strategies": strategies})
-    vary = sw.parse_vary(args.vary)
-    if args.scheduler:
-        ex = sw.Executor("dask", args.workers, args.scheduler)
-    else:
-        ex = sw.Executor("serial" if args.workers == 1 else "pool", args.workers)
-    tasks = sw.plan_tasks(s, vary)
-    n_set = len(sw.settings(vary))
-    print(f"sweep: {n_set} settings x {len(s.strategies)} strategies x {s.runs} runs "
-          f"({len(tasks)} tasks) into {args.out}/")
-    bar = _progress_bar(len(tasks), args.quiet, "sweep")
-    bar.unit = "task"
-
-    def on_task(done: int, total: int) -> None:
-        bar.n = done
-        bar.refresh()
-
-    t0 = time.perf_counter()
-    try:
-        path = sw.run_sweep(s, vary, args.out, ex, on_task=on_task)
-    finally:
-        bar.close()
-    sw.plot_sweep(path, args.out / "sweep.png")
-    print(f"{time.perf_counter() - t0:.1f} s; wrote {path} and {args.out / 'sweep.png'}")
-    return 0
-
-
-def cmd_plan(args: argparse.Namespace) -> int:
-    from sim_bridge.output import FORMATS, write_flown_paths
-    from sim_bridge.world import World
-
-    from .search.grid import make_grid
-    from .search.open_loop import plan_open_loop
-    from .search.seeding import tie_keys
-
-    s = _resolve(args, {"seed": args.seed, "T_f": args.steps})
-    sc.parse_strategy(args.strategy)
-    formats = [f.strip() for f in args.format.split(",") if f.strip()]
-    bad = [f for f in formats if f not in FORMATS]
-    if bad or not formats:
-        raise CliError(f"--format: unknown {', '.join(bad) or 'empty'} (known: {', '.join(FORMATS)})")
-    world = World.draw(s, s.seed, 0)  # the threats are known a priori; targets are not used
-    plan = plan_open_loop(make_grid(s.Lx, s.Ly), s.strategy_params(args.strategy), world.threat,
-                          s.N, s.T_f, tie_keys(s.seed, 0, s.T_f, s.N), s.p0)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "config.toml").write_text(s.to_toml(), encoding="utf-8")
-    files = write_flown_paths(args.out, s, [list(plan.cells[:, i]) for i in range(s.N)],
-                              np.zeros(s.Lx * s.Ly, dtype=bool), world.threats, args.autopilot,
-                              formats)
-    C = s.Lx * s.Ly
-    print(f"open-loop plan, {s.name}, {args.strategy}, seed {s.seed}: {s.N} vehicles x {s.T_f} steps")
-    print(f"  expected coverage: {plan.expected_coverage:.1f} of {C} cells "
-          f"({100 * plan.expected_coverage / C:.1f}%) scanned at least once")
-    print(f"  expected residual uncertainty U({s.T_f}): {plan.expected_uncertainty:.4f}")
-    print(f"  expected survivors: {plan.expected_survivors:.2f} of {s.N}")
-    print(f"wrote {len(files)} files to {args.out}/")
-    return 0
 
 
 def _vehicle_link(args: argparse.Namespace):
@@ -343,101 +104,8 @@ def cmd_download(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="coopsearch",
-        description="Decentralized cooperative UAV search (Yang, Minai, Polycarpou): "
-        "planner, Monte Carlo experiments, MAVLink mission control.",
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-
-    p = sub.add_parser(
-        "experiment", help="Monte Carlo of the strategies; writes CSVs and figures",
-        description="Run every strategy on the same random environments (direct runner, "
-        "no MAVLink) and write summary.csv, runs.csv, config.toml and figures.png.",
-    )
-    _add_scenario_args(p)
-    p.add_argument("--runs", type=int, help="Monte Carlo runs (scenario key runs)")
-    p.add_argument("--seed", type=int, help="base seed; run r uses (seed, r) (key seed)")
-    p.add_argument(
-        "--strategies", metavar="LIST",
-        help="comma-separated: cooperative, greedy, random, or variants such as "
-        "cooperative:T=2:w_c=0",
-    )
-    p.add_argument(
-        "--ablation", action="store_true",
-        help="also run cooperative with w_c=0 and with T=1, 2, 4",
-    )
-    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_experiment)
-
-    p = sub.add_parser(
-        "run", help="fly one search mission and write its folder",
-        description="Fly one mission of one strategy: in memory (--transport direct) or over "
-        "MAVLink. Writes run.csv (flushed every step), summary.json, config.toml, map.png.",
-    )
-    _add_scenario_args(p)
-    p.add_argument("--strategy", default="cooperative", help="cooperative, greedy, random or a variant")
-    p.add_argument("--seed", type=int, help="seed; the same as run 0 of an experiment with this seed")
-    p.add_argument("--steps", type=int, help="mission length T_f in steps")
-    p.add_argument("--transport", choices=("direct", "mavlink"), default="direct")
-    _add_mavlink_args(p)
-    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
-    p.set_defaults(func=cmd_run)
-
-    p = sub.add_parser(
-        "demo", help="the paper's search flown by 5 built-in fake autopilots over MAVLink",
-        description="The paper scenario, cooperative strategy, 5 fake autopilots over "
-        "MAVLink/UDP on loopback, in lockstep (results equal to the direct run). Writes a "
-        "new folder under the current directory (or --out) and says where.",
-    )
-    _add_scenario_args(p)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, help="mission length T_f in steps")
-    _add_mavlink_args(p)
-    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
-    p.set_defaults(func=cmd_demo, strategy="cooperative", transport="mavlink")
-
-    p = sub.add_parser(
-        "sweep", help="run the experiment over a grid of parameter values",
-        description="The Cartesian product of --vary values, each setting on the same paired "
-        "runs, in parallel on all local cores (or a Dask cluster). Writes a tidy sweep.csv "
-        "(one row per setting, strategy and run) and sweep.png; started again on the same "
-        "folder it resumes, skipping finished work.",
-    )
-    _add_scenario_args(p)
-    p.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
-                   help="values of one scenario key (repeatable), e.g. --vary w_c=0,0.5,1")
-    p.add_argument("--runs", type=int)
-    p.add_argument("--seed", type=int)
-    p.add_argument("--strategies", metavar="LIST")
-    p.add_argument("--workers", type=int, help="worker processes (default: all cores; 1: none)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="a Dask scheduler (tcp://HOST:PORT), or 'local' for a LocalCluster")
-    p.add_argument("--out", type=Path, required=True)
-    p.add_argument("-q", "--quiet", action="store_true")
-    p.set_defaults(func=cmd_sweep)
-
-    p = sub.add_parser(
-        "plan", help="plan the search in advance, for vehicles that fly without a link",
-        description="The planner run with no sensing (exploration and threat avoidance from "
-        "the prior maps): each vehicle gets a mission (takeoff, its cells, RTL) as .plan, "
-        ".waypoints and GeoJSON; prints the plan's expected coverage and residual uncertainty.",
-    )
-    _add_scenario_args(p)
-    p.add_argument("--seed", type=int, help="seed of the threats' placement (and tie-breaks)")
-    p.add_argument("--steps", type=int, help="mission length T_f in steps")
-    p.add_argument("--strategy", default="cooperative")
-    p.add_argument("--format", default="plan,waypoints,geojson",
-                   help="comma-separated: plan, waypoints, geojson (default: all)")
-    p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
-                   help="firmware the .plan files are written for")
-    p.add_argument("--out", type=Path, required=True)
-    p.set_defaults(func=cmd_plan)
-
+def add_ground_commands(sub: argparse._SubParsersAction) -> None:
+    """The mission transfer commands, for this CLI and the simulator's."""
     for name, helptext in (("upload", "send a mission file to a vehicle and read it back"),
                            ("download", "fetch a vehicle's mission into a file")):
         p = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:]
@@ -445,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--connect", required=True, metavar="ENDPOINT",
                        help="udpin:HOST:PORT (the vehicle sends there) or udpout:HOST:PORT")
         p.add_argument("--sysid", type=int, required=True, help="the vehicle's system id")
-        p.add_argument("--timeout", type=_positive, default=10.0,
+        p.add_argument("--timeout", type=positive, default=10.0,
                        help="seconds to wait for the vehicle's heartbeat")
         if name == "upload":
             p.add_argument("file", type=Path, help=".plan or .waypoints file")
@@ -456,21 +124,13 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--out", type=Path, required=True, help=".plan or .waypoints file")
             p.set_defaults(func=cmd_download)
 
-    p = sub.add_parser(
-        "scenario", help="print the resolved scenario as TOML",
-        description="Print a preset or file with --set overrides applied, as TOML.",
-    )
-    _add_scenario_args(p)
-    p.set_defaults(func=cmd_scenario)
-    return parser
 
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def run_command(func: Callable[[argparse.Namespace], int], args: argparse.Namespace,
+                usage_errors: tuple[type[BaseException], ...] = ()) -> int:
+    """Run a subcommand; every error the user can cause becomes one line and a status."""
     try:
-        return args.func(args)
-    except (sc.ScenarioError, CliError, EndpointError, FlavourError) as e:
+        return func(args)
+    except (ConfigError, CliError, EndpointError, FlavourError, *usage_errors) as e:
         print(f"coopsearch: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
@@ -482,6 +142,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as e:
         print(f"coopsearch: error: {e}", file=sys.stderr)
         return 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="coopsearch-ground",
+        description="The coopsearch ground side on its own: mission transfer with vehicles.",
+    )
+    add_ground_commands(parser.add_subparsers(dest="command", metavar="COMMAND", required=True))
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return run_command(args.func, args)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import pymap3d
 
+from .config import rule_broken
+
 
 class GeoError(ValueError):
     """An origin, cell size or altitude that cannot place a grid on the Earth."""
@@ -99,3 +101,30 @@ class GeoGrid:
         W, H = self.Lx * self.cell_size, self.Ly * self.cell_size
         return [tuple(float(v) for v in self.grid_to_latlon(gx, gy))
                 for gx, gy in ((0, 0), (W, 0), (W, H), (0, H))]
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the search grid lies on the Earth: a scenario's placement keys."""
+
+    lat0: float = 47.397742  # origin: outer corner of cell (0, 0) (PX4 SITL's default home)
+    lon0: float = 8.545594
+    cell_size: float = 30.0  # metres
+    heading: float = 0.0  # degrees clockwise from north of the grid's +y axis
+    altitude: float = 30.0  # flight altitude above home, metres
+
+    def check(self) -> None:
+        """Raise ConfigError naming the first key that cannot place a grid."""
+        if not -90.0 < self.lat0 < 90.0:
+            raise rule_broken(self, "lat0", "a latitude must be in (-90, 90)")
+        if not -180.0 <= self.lon0 <= 180.0:
+            raise rule_broken(self, "lon0", "a longitude must be in [-180, 180]")
+        if self.cell_size <= 0:
+            raise rule_broken(self, "cell_size", "must be > 0 metres")
+        if self.altitude <= 0:
+            raise rule_broken(self, "altitude", "must be > 0 metres above home")
+
+    def grid(self, Lx: int, Ly: int) -> GeoGrid:
+        """The :class:`GeoGrid` of an ``Lx`` x ``Ly`` grid placed here."""
+        return GeoGrid(self.lat0, self.lon0, self.cell_size, Lx, Ly,
+                       heading=self.heading, altitude=self.altitude)

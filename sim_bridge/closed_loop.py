@@ -32,13 +32,13 @@ from fake_autopilot.vehicle import Vehicle, VehicleConfig
 from mission_ctrl.control import ControlConfig, SearchController, StepReport, prepare_team, return_team
 from mission_ctrl.geo import GeoGrid
 from mission_ctrl.link import GroundLink, LinkError
-from mission_ctrl.scenario import Scenario
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
 from .output import RunWriter, plot_map, write_flown_paths
+from .scenario import Scenario
 from .world import Outcomes, World
 
 DT = 0.1  # s of simulated time per physics step of the lockstep world
@@ -120,8 +120,8 @@ class LockstepWorld:
     @staticmethod
     def first_cells_of(s: Scenario) -> list[tuple[int, int]]:
         """lambda(1) of every vehicle: the cell its first move u(0) enters."""
-        grid = make_grid(s.Lx, s.Ly)
-        first = [grid.succ[x, grid.first_move(int(x))] for x in start_states(grid, s.N)]
+        grid = make_grid(s.search.Lx, s.search.Ly)
+        first = [grid.succ[x, grid.first_move(int(x))] for x in start_states(grid, s.search.N)]
         return [grid.decode(int(x))[:2] for x in first]
 
     # -- vehicle views (lock held) ---------------------------------------------------------
@@ -211,7 +211,7 @@ class LockstepWorld:
             lambda: all(self._over(v, c) and self._arrived(v)
                         for v, c in zip(self.vehicles, self.first_cells) if v.alive),
             "every vehicle over its first cell", max_sim_s=3600.0, speedup=CLIMB_SPEEDUP)
-        for k in range(1, s.T_f + 2):
+        for k in range(1, s.search.T_f + 2):
             self.state.step = k
             live = self._live()
             with self.swarm.lock:
@@ -221,18 +221,18 @@ class LockstepWorld:
                 cells = self._cells(live)
                 for i in live:  # scans in vehicle order
                     x, y = cells[i]
-                    c = y * s.Lx + x
+                    c = y * s.search.Lx + x
                     b = self.outcomes.reading(k, i, c)
                     self.vehicles[i].sensor.report(x, y, int(b), step=k)
                     self.state.scans += 1
             self._wait(lambda i: self.vehicles[i].sensor.unacked == 0,
                        f"the ground to acknowledge the scan of step {k}")
-            if k == s.T_f + 1:
+            if k == s.search.T_f + 1:
                 break  # the survivors' last word: the search is over
             with self.swarm.lock:
                 for i in live:
                     x, y = cells[i]
-                    if self.outcomes.shot(k, i, y * s.Lx + x):
+                    if self.outcomes.shot(k, i, y * s.search.Lx + x):
                         self.vehicles[i].kill(f"shot down over cell ({x}, {y})")
                         self.state.kills.append((k, i, f"cell ({x}, {y})"))
             self._wait(lambda i: i not in held or self._target(self.vehicles[i]) != held[i],
@@ -286,7 +286,7 @@ class FreeWorld:
                 if v.sensor.unacked == 0:
                     v.kill(self.doom.pop(i))
                 continue
-            if self.step[i] > s.T_f or not at_target(v, self.radius):
+            if self.step[i] > s.search.T_f or not at_target(v, self.radius):
                 continue
             tgt = v.navigator.guided
             if tgt == self.last_target[i]:
@@ -296,7 +296,7 @@ class FreeWorld:
                 continue  # not yet in the search: flying to the start
             self.last_target[i] = tgt
             k = self.step[i] = self.step[i] + 1
-            c = y * s.Lx + x
+            c = y * s.search.Lx + x
             b = self.outcomes.reading(k, i, c)
             v.sensor.report(x, y, int(b), step=k)
             self.state.scans += 1
@@ -304,7 +304,7 @@ class FreeWorld:
             mark = (swarm.sim_time, time.monotonic())
             self.first_scan = self.first_scan or mark
             self.last_scan = mark
-            if k <= s.T_f and self.outcomes.shot(k, i, c):
+            if k <= s.search.T_f and self.outcomes.shot(k, i, c):
                 self.doom[i] = f"shot down over cell ({x}, {y})"
                 self.state.kills.append((k, i, f"cell ({x}, {y})"))
 
@@ -324,14 +324,14 @@ def run_mavlink(
     each, N = their number, free-running); otherwise built-in fake autopilots.
     """
     opts = opts or LoopOptions()
-    s = replace(scenario, strategies=(strategy,), runs=1, seed=seed)
+    s = scenario.for_run(strategy, seed)
     if opts.connect:
-        s = replace(s, N=len(opts.connect))
-    grid = make_grid(s.Lx, s.Ly)
+        s = s.with_values(N=len(opts.connect))
+    grid = make_grid(s.search.Lx, s.search.Ly)
     geo = s.geo()
     world = World.draw(s, seed, 0)
     outcomes = Outcomes.draw(s, world, seed)
-    N = s.N
+    N = s.search.N
     first_cells = LockstepWorld.first_cells_of(s)
     starts = start_states(grid, N)
     writer = RunWriter(out, s)
@@ -386,8 +386,8 @@ def run_mavlink(
                 lw.speedup, swarm.speedup = opts.speedup, SETUP_SPEEDUP
             swarm.on_tick(lw)
     lockstep = opts.lockstep and bridge is None
-    session = SearchSession(grid, s.strategy_params(strategy), world.threat, N, s.p0, s.confirm)
-    keys = tie_keys(seed, 0, s.T_f, N)
+    session = SearchSession(grid, s.search.strategy_params(strategy), world.threat, N, s.search.p0, s.search.confirm)
+    keys = tie_keys(seed, 0, s.search.T_f, N)
     # telemetry rates are in simulated time: scale them so that a fast clock does not
     # flood the ground (it needs positions only to see the vehicles reach their start)
     scale = (LOCKSTEP_STREAM_SCALE if lockstep else 1.0 if bridge
@@ -396,7 +396,7 @@ def run_mavlink(
     cfg = ControlConfig(strict=lockstep, step_timeout=opts.step_timeout, stream_scale=scale,
                         slow_search_telemetry=bridge is None,
                         command_timeout=retry)
-    ctl = SearchController(link, geo, session, sysids, keys, s.T_f, cfg)
+    ctl = SearchController(link, geo, session, sysids, keys, s.search.T_f, cfg)
     cells_flown: list[list[int]] = [[int(grid.cell_of[starts[i]])] for i in range(N)]
     is_target = world.target_mask
 
@@ -447,7 +447,7 @@ def run_mavlink(
                       "lockstep" if lockstep else f"free-running x{opts.speedup:g}"),
             "strategy": strategy,
             "seed": seed,
-            "steps": s.T_f,
+            "steps": s.search.T_f,
             "elapsed_s": time.perf_counter() - t0,
             "error": error or (None if bridge is not None else lw.state.error),
             "late_decisions": ctl.late,

@@ -12,12 +12,12 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from mission_ctrl.scenario import Scenario
 from mission_ctrl.search.fleet import Fleet
 from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
+from .scenario import Scenario
 from .world import SensorModel, World, world_draws
 
 METRICS = ("found", "true", "false", "uncertainty", "alive")
@@ -44,18 +44,18 @@ class DirectRun:
 
     def __init__(self, scenario: Scenario, strategy: str, runs: Sequence[int],
                  seed: int | None = None) -> None:
-        s = self.scenario = scenario
-        self.seed = s.seed if seed is None else seed
+        self.scenario, s = scenario, scenario.search
+        self.seed = scenario.experiment.seed if seed is None else seed
         self.runs = np.asarray(list(runs), dtype=np.int64)
         self.grid = make_grid(s.Lx, s.Ly)
         self.sensor = SensorModel(s.pc, s.pf)
-        self.worlds = [World.draw(s, self.seed, int(r)) for r in self.runs]
+        self.worlds = [World.draw(scenario, self.seed, int(r)) for r in self.runs]
         self.is_target = np.stack([w.target_mask for w in self.worlds])  # (R, C)
         threat = np.stack([w.threat for w in self.worlds])
         self.session = SearchSession(
             self.grid, s.strategy_params(strategy), threat, s.N, s.p0, s.confirm
         )
-        draws = [world_draws(s, self.seed, int(r)) for r in self.runs]
+        draws = [world_draws(scenario, self.seed, int(r)) for r in self.runs]
         self.u_sensor = np.stack([d[0] for d in draws])  # (R, T_f, N)
         self.u_threat = np.stack([d[1] for d in draws])
         self.keys = np.stack([tie_keys(self.seed, int(r), s.T_f, s.N) for r in self.runs])
@@ -98,7 +98,7 @@ def run_batch(
 ) -> RunMetrics:
     """Run ``strategy`` on the given run indices of ``seed`` (default: the scenario's)."""
     run = DirectRun(scenario, strategy, runs, seed)
-    R, T_f, N = len(run.runs), scenario.T_f, scenario.N
+    R, T_f, N = len(run.runs), scenario.search.T_f, scenario.search.N
     out = {m: np.zeros((R, T_f + 1)) for m in METRICS}
     paths = np.zeros((R, T_f + 1, N), dtype=np.int64) if record_paths else None
 
@@ -124,15 +124,15 @@ def run_reference(
     from mission_ctrl.search.maps import bayes_update, certainty_update
     from mission_ctrl.search.reference import reference_decide
 
-    s = scenario
-    seed = s.seed if seed is None else seed
+    s = scenario.search
+    seed = scenario.experiment.seed if seed is None else seed
     N, T_f = s.N, s.T_f
     grid = make_grid(s.Lx, s.Ly)
     params = s.strategy_params(strategy)
-    world = World.draw(s, seed, run)
+    world = World.draw(scenario, seed, run)
     is_target = world.target_mask
     K = world.threat
-    u_sensor, u_threat = world_draws(s, seed, run)
+    u_sensor, u_threat = world_draws(scenario, seed, run)
     keys = tie_keys(seed, run, T_f, N)
     C = s.Lx * s.Ly
     P = np.full(C, s.p0)

@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
-from mission_ctrl.scenario import Scenario, validate
-
 from .direct import METRICS, RunMetrics, run_batch
+from .scenario import Scenario, validate
 
 SUMMARY_COLUMNS = (
     "strategy", "t", "runs", "found_mean", "found_std", "true_mean", "false_mean",
@@ -79,8 +78,8 @@ def run_strategy(
 ) -> StrategyResult:
     """All runs of one strategy, in batches of ``batch`` runs."""
     parts = []
-    for lo in range(0, scenario.runs, batch):
-        runs = range(lo, min(lo + batch, scenario.runs))
+    for lo in range(0, scenario.experiment.runs, batch):
+        runs = range(lo, min(lo + batch, scenario.experiment.runs))
         parts.append(run_batch(scenario, strategy, runs, on_step=on_step))
     merged = RunMetrics(
         runs=np.concatenate([p.runs for p in parts]),
@@ -202,7 +201,7 @@ def run_experiment(
     scenario = validate(scenario)
     writer = ExperimentWriter(out, scenario) if out is not None else None
     results = []
-    for strategy in scenario.strategies:
+    for strategy in scenario.experiment.strategies:
         step = (lambda t, s=strategy: on_step(s, t)) if on_step else None
         result = run_strategy(scenario, strategy, on_step=step)
         results.append(result)
@@ -214,4 +213,4 @@ def run_experiment(
 
 
 def ablation_scenario(scenario: Scenario) -> Scenario:
-    return replace(scenario, strategies=with_ablation(scenario.strategies))
+    return scenario.with_values(strategies=with_ablation(scenario.experiment.strategies))

@@ -24,8 +24,8 @@ from typing import Any
 from coopsearch_dialect import mavlink
 from mission_ctrl.geo import GeoGrid
 from mission_ctrl.link.transport import Endpoint
-from mission_ctrl.scenario import Scenario
 
+from .scenario import Scenario
 from .world import Outcomes
 
 SENSOR_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
@@ -187,7 +187,7 @@ class ExternalBridge:
                         v.sysid, 1, mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 0, 1, 0, 0, 0, 0, 0, 0)
                     self._to_vehicle(v, cmd.pack(mavlink.MAVLink(None, srcSystem=254, srcComponent=1)))
                 return
-            if v.target is None or v.lat is None or v.step > s.T_f or v.target == v.last_scanned:
+            if v.target is None or v.lat is None or v.step > s.search.T_f or v.target == v.last_scanned:
                 return
             gx, gy = self.geo.latlon_to_grid(v.lat, v.lon)
             tx, ty = self.geo.latlon_to_grid(*v.target)
@@ -199,7 +199,7 @@ class ExternalBridge:
                 return  # still flying to the start
             v.last_scanned = v.target
             k = v.step = v.step + 1
-            c = y * s.Lx + x
+            c = y * s.search.Lx + x
             b = self.outcomes.reading(k, i, c)
             msg = mavlink.MAVLink_coopsearch_scan_message(
                 v.session, v.seq, int(k * 1e6), k, x, y, int(v.lat * 1e7), int(v.lon * 1e7),
@@ -210,6 +210,6 @@ class ExternalBridge:
             v.seq += 1
             self._to_ground(v, frame)
             self.scans += 1
-            if k <= s.T_f and self.outcomes.shot(k, i, c):
+            if k <= s.search.T_f and self.outcomes.shot(k, i, c):
                 v.doomed = f"shot down over cell ({x}, {y})"
                 self.kills.append((k, i, v.doomed))

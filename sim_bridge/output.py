@@ -16,9 +16,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from mission_ctrl.scenario import Scenario
 from mission_ctrl.search.grid import Grid
 from mission_ctrl.search.maps import attack_region
+
+from .scenario import Scenario
 
 RUN_COLUMNS = ("t", "found", "true", "false", "uncertainty", "alive")
 
@@ -108,7 +109,7 @@ def plot_map(
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="target probability p at the end")
     for j, c in enumerate(threats):
         ty, tx = divmod(int(c), Lx)
-        region = attack_region(Lx, Ly, tx, ty, scenario.phi, scenario.attack_metric)
+        region = attack_region(Lx, Ly, tx, ty, scenario.world.phi, scenario.world.attack_metric)
         for (x0, y0), (x1, y1) in _outline(region.reshape(Ly, Lx)):
             ax.plot([x0, x1], [y0, y1], color="red", lw=1.6, ls="--",
                     label="attack region" if j == 0 else None)
@@ -197,10 +198,11 @@ def write_flown_paths(
     threats = [int(c) for c in threats]
     written = []
     # every vehicle's plan has the same fence: its polygons are computed once
-    fence = [search_area_fence(geo), *threat_fences(geo, threats, scenario.phi, scenario.attack_metric)]
+    w = scenario.world
+    fence = [search_area_fence(geo), *threat_fences(geo, threats, w.phi, w.attack_metric)]
     for i, cells in enumerate(paths):
-        plan = grid_search_plan(geo, [int(c) for c in cells], threats=threats, phi=scenario.phi,
-                                metric=scenario.attack_metric, firmware_type=firmware,
+        plan = grid_search_plan(geo, [int(c) for c in cells], threats=threats, phi=w.phi,
+                                metric=w.attack_metric, firmware_type=firmware,
                                 fence=False, polygons=list(fence))
         if "plan" in formats:
             written.append(write_plan(plan, Path(out) / f"vehicle-{i + 1}.plan"))
@@ -211,7 +213,7 @@ def write_flown_paths(
     features = search_features(
         geo, [[int(c) for c in cells] for cells in paths],
         confirmed=[int(c) for c in np.flatnonzero(confirmed)], threats=threats,
-        phi=scenario.phi, metric=scenario.attack_metric, pkill=scenario.pkill,
+        phi=w.phi, metric=w.attack_metric, pkill=w.pkill,
     )
     written.append(write_geojson(features, Path(out) / "search.geojson"))
     return written

@@ -7,14 +7,12 @@ same as run 0 of an experiment with seed ``S``.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
-from mission_ctrl.scenario import Scenario
-
 from .direct import DirectRun
 from .output import RunWriter, plot_map, write_flown_paths
+from .scenario import Scenario
 
 
 def run_direct(
@@ -25,12 +23,13 @@ def run_direct(
     progress: Callable[[int, dict], None] | None = None,
 ) -> dict:
     """Fly one direct run; returns the summary written to ``summary.json``."""
-    s = replace(scenario, strategies=(strategy,), runs=1, seed=seed)
+    s = scenario.for_run(strategy, seed)
     run = DirectRun(s, strategy, [0], seed)
     writer = RunWriter(out, s)
+    N, T_f = s.search.N, s.search.T_f
     grid, ses = run.grid, run.session
-    cells = [[int(grid.cell_of[ses.fleet.current[0, i]])] for i in range(s.N)]
-    death = [None] * s.N
+    cells = [[int(grid.cell_of[ses.fleet.current[0, i]])] for i in range(N)]
+    death = [None] * N
     t0 = time.perf_counter()
     error = None
     try:
@@ -38,10 +37,10 @@ def run_direct(
         writer.row(0, m)
         if progress:
             progress(0, m)
-        for t in range(s.T_f):
+        for t in range(T_f):
             was = ses.fleet.alive[0].copy()
             run.step()
-            for i in range(s.N):
+            for i in range(N):
                 if was[i]:
                     cells[i].append(int(grid.cell_of[ses.fleet.current[0, i]]))
                     if not ses.fleet.alive[0, i]:
@@ -60,7 +59,7 @@ def run_direct(
             "transport": "direct",
             "strategy": strategy,
             "seed": seed,
-            "steps": s.T_f,
+            "steps": T_f,
             "elapsed_s": time.perf_counter() - t0,
             "error": error,
             "targets": world.targets.tolist(),
@@ -68,7 +67,7 @@ def run_direct(
             "vehicles": [
                 {"index": i, "alive": death[i] is None, "lost_at_step": death[i],
                  "cells": cells[i]}
-                for i in range(s.N)
+                for i in range(N)
             ],
         }
         summary = writer.summary(summary)

@@ -22,9 +22,8 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from mission_ctrl.scenario import Scenario, ScenarioError, from_dict, parse_values
-
 from .direct import METRICS, run_batch
+from .scenario import Scenario, ScenarioError, from_dict, parse_values
 
 BLOCK = 50  # runs per task
 SWEEP_COLUMNS_TAIL = ("strategy", "run", "found", "true", "false", "uncertainty", "alive")
@@ -87,8 +86,9 @@ def plan_tasks(base: Scenario, vary: Sequence[tuple[str, list]], block: int = BL
     sets = settings(vary)
     for st in sets:  # refuse a bad combination before anything runs
         from_dict(dict(st.values), base)
-    return [Task(st, strat, (lo, min(lo + block, base.runs)))
-            for st in sets for strat in base.strategies for lo in range(0, base.runs, block)]
+    e = base.experiment
+    return [Task(st, strat, (lo, min(lo + block, e.runs)))
+            for st in sets for strat in e.strategies for lo in range(0, e.runs, block)]
 
 
 def _save_part(path: Path, rows: list[list]) -> None:

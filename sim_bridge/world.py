@@ -10,9 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission_ctrl.scenario import Scenario
 from mission_ctrl.search.maps import threat_map
 from mission_ctrl.search.seeding import stream
+
+from .scenario import Scenario
 
 
 def _distinct_cells(rng: np.random.Generator, n_cells: int, k: int) -> np.ndarray:
@@ -54,13 +55,12 @@ class World:
 
     @classmethod
     def draw(cls, scenario: Scenario, seed: int, run: int) -> World:
-        s = scenario
+        Lx, Ly, w = scenario.search.Lx, scenario.search.Ly, scenario.world
         rng = stream(seed, run, "world")
-        C = s.Lx * s.Ly
-        targets = _distinct_cells(rng, C, s.targets)
-        threats = _distinct_cells(rng, C, s.M)
-        k = threat_map(s.Lx, s.Ly, threats, s.pkill, s.phi, s.attack_metric)
-        return cls(Lx=s.Lx, Ly=s.Ly, targets=targets, threats=threats, threat=k)
+        targets = _distinct_cells(rng, Lx * Ly, w.targets)
+        threats = _distinct_cells(rng, Lx * Ly, w.M)
+        k = threat_map(Lx, Ly, threats, w.pkill, w.phi, w.attack_metric)
+        return cls(Lx=Lx, Ly=Ly, targets=targets, threats=threats, threat=k)
 
     @property
     def target_mask(self) -> np.ndarray:
@@ -71,7 +71,7 @@ class World:
 
 def world_draws(scenario: Scenario, seed: int, run: int) -> tuple[np.ndarray, np.ndarray]:
     """Sensor and threat uniforms of one run, each ``(T_f, N)`` (step-major)."""
-    shape = (scenario.T_f, scenario.N)
+    shape = (scenario.search.T_f, scenario.search.N)
     return stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape)
 
 
@@ -89,8 +89,9 @@ class Outcomes:
 
     @classmethod
     def draw(cls, scenario: Scenario, world: World, seed: int, run: int = 0) -> Outcomes:
-        shape = (scenario.T_f + 1, scenario.N)
-        return cls(world, SensorModel(scenario.pc, scenario.pf),
+        s = scenario.search
+        shape = (s.T_f + 1, s.N)
+        return cls(world, SensorModel(s.pc, s.pf),
                    stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape))
 
     def reading(self, k: int, i: int, cell: int) -> bool:

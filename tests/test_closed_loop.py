@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from mission_ctrl import scenario as sc
+from sim_bridge import scenario as sc
 from sim_bridge.closed_loop import LoopOptions, run_mavlink
 from sim_bridge.single_run import run_direct
 
@@ -138,7 +138,7 @@ def test_cli_run_over_mavlink_and_its_bad_input(tmp_path):
 
     out = tmp_path / "cli"
     r = subprocess.run(
-        [sys.executable, "-m", "mission_ctrl.cli", "run", "--transport", "mavlink", "--steps", "8",
+        [sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink", "--steps", "8",
          "--seed", "2", "--out", str(out), "-q"],
         capture_output=True, text=True, timeout=120,
     )
@@ -147,7 +147,7 @@ def test_cli_run_over_mavlink_and_its_bad_input(tmp_path):
     for bad in (["--loss", "1.5"], ["--speedup", "0"], ["--set", "cell_size=0"],
                 ["--set", "lat0=95"], ["--latency-ms", "-3"]):
         r = subprocess.run(
-            [sys.executable, "-m", "mission_ctrl.cli", "run", "--transport", "mavlink", *bad,
+            [sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink", *bad,
              "--out", str(tmp_path / "x")], capture_output=True, text=True, timeout=60,
         )
         assert r.returncode == 2 and "Traceback" not in r.stderr, (bad, r.stderr)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mission_ctrl.scenario import apply_sets, preset
+from sim_bridge.scenario import apply_sets, preset
 from mission_ctrl.search.grid import make_grid
 from sim_bridge.direct import METRICS, run_batch, run_reference
 from sim_bridge.world import World
@@ -68,7 +68,7 @@ def test_every_strategy_meets_the_same_environment_in_a_run():
 @pytest.mark.parametrize("strategy", ["cooperative", "greedy", "random"])
 def test_no_vehicle_of_any_strategy_ever_leaves_the_grid(strategy):
     s = apply_sets(preset("paper"), ["pkill=0.0", "T_f=250"])  # nobody dies: longest paths
-    g = make_grid(s.Lx, s.Ly)
+    g = make_grid(s.search.Lx, s.search.Ly)
     m = run_batch(s, strategy, range(40), seed=2, record_paths=True)
     states = m.paths.reshape(-1)
     assert (states < g.n_states).all()
@@ -77,7 +77,7 @@ def test_no_vehicle_of_any_strategy_ever_leaves_the_grid(strategy):
     assert not np.isin(visited, np.flatnonzero(~g.visitable_cells())).any()  # no corner
     # consecutive states are legal moves
     for r in range(0, 40, 7):
-        for i in range(s.N):
+        for i in range(s.search.N):
             for a, b in zip(m.paths[r, :-1, i], m.paths[r, 1:, i]):
                 assert b in g.succ[a]
 
@@ -87,7 +87,7 @@ def test_metrics_are_consistent():
     m = run_batch(s, "cooperative", range(10), seed=0)
     assert (m.found == m.true + m.false).all()
     assert (m.found[:, 0] == 0).all() and (m.uncertainty[:, 0] == 1).all()
-    assert (m.alive[:, 0] == s.N).all()
+    assert (m.alive[:, 0] == s.search.N).all()
     assert (np.diff(m.alive, axis=1) <= 0).all()
     assert (np.diff(m.found, axis=1) >= 0).all()  # sticky confirmation
     assert (np.diff(m.uncertainty, axis=1) <= 0).all()
@@ -95,7 +95,7 @@ def test_metrics_are_consistent():
 
 def test_nobody_dies_without_threats_and_everybody_dies_in_certain_death():
     s = apply_sets(preset("paper"), ["M=0", "T_f=50"])
-    assert (run_batch(s, "greedy", range(5)).alive[:, -1] == s.N).all()
+    assert (run_batch(s, "greedy", range(5)).alive[:, -1] == s.search.N).all()
     s = apply_sets(preset("paper"), ["M=400", "pkill=1.0", "T_f=5"])
     m = run_batch(s, "cooperative", range(3))
     assert (m.alive[:, 1] == 0).all() and (m.uncertainty[:, 1] < 1).all()  # scan, then die

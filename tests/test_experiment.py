@@ -7,14 +7,14 @@ import sys
 import numpy as np
 import pytest
 
-from mission_ctrl import scenario as sc
+from sim_bridge import scenario as sc
 from sim_bridge.experiment import SUMMARY_COLUMNS, paired_comparison, run_strategy, with_ablation
 
 
 def test_experiment_writes_summary_runs_config_and_figures(tmp_path):
     out = tmp_path / "exp"
     r = subprocess.run(
-        [sys.executable, "-m", "mission_ctrl.cli", "experiment", "--runs", "4", "--seed", "3",
+        [sys.executable, "-m", "sim_bridge.cli", "experiment", "--runs", "4", "--seed", "3",
          "--set", "T_f=30", "--out", str(out), "-q"],
         capture_output=True, text=True, timeout=120,
     )
@@ -31,7 +31,7 @@ def test_experiment_writes_summary_runs_config_and_figures(tmp_path):
         runs = list(csv.DictReader(f))
     assert len(runs) == 12
     cfg = sc.load(out / "config.toml")
-    assert cfg.runs == 4 and cfg.seed == 3 and cfg.T_f == 30
+    assert cfg.experiment.runs == 4 and cfg.experiment.seed == 3 and cfg.search.T_f == 30
     assert (out / "figures.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # summary means agree with the per-run finals
     coop = [float(x["found"]) for x in runs if x["strategy"] == "cooperative"]
@@ -62,7 +62,7 @@ def test_ablation_adds_the_rivaling_force_and_look_ahead_variants():
 
 def test_ablation_flag_runs_the_variants(tmp_path):
     r = subprocess.run(
-        [sys.executable, "-m", "mission_ctrl.cli", "experiment", "--runs", "2", "--set", "T_f=10",
+        [sys.executable, "-m", "sim_bridge.cli", "experiment", "--runs", "2", "--set", "T_f=10",
          "--strategies", "cooperative", "--ablation", "--out", str(tmp_path), "-q"],
         capture_output=True, text=True, timeout=120,
     )

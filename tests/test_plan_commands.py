@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from mission_ctrl import scenario as sc
+from sim_bridge import scenario as sc
 from mission_ctrl.plans import read_plan, read_waypoints
 from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.open_loop import plan_open_loop
@@ -18,7 +18,7 @@ from sim_bridge.world import World
 
 
 def cli(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "mission_ctrl.cli", *args],
+    return subprocess.run([sys.executable, "-m", "sim_bridge.cli", *args],
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -98,16 +98,16 @@ def test_plan_command_writes_every_format_and_its_expectations(tmp_path):
 
 def test_open_loop_expectations_match_a_monte_carlo_of_the_threats():
     s = sc.apply_sets(sc.preset("paper"), ["T_f=60", "pkill=0.3"])
-    grid = make_grid(s.Lx, s.Ly)
+    grid = make_grid(s.search.Lx, s.search.Ly)
     w = World.draw(s, 4, 0)
-    plan = plan_open_loop(grid, s.strategy_params("cooperative"), w.threat, s.N, s.T_f,
-                          tie_keys(4, 0, s.T_f, s.N))
+    plan = plan_open_loop(grid, s.search.strategy_params("cooperative"), w.threat, s.search.N, s.search.T_f,
+                          tie_keys(4, 0, s.search.T_f, s.search.N))
     rng = np.random.default_rng(0)
     runs = 4000
     cells = plan.cells[1:]  # (T_f, N): scan cells at t = 1..T_f
     k = w.threat[cells]  # (T_f, N)
-    dead_after = (rng.random((runs, s.T_f, s.N)) < k).cumsum(axis=1) > 0
-    alive_at_scan = np.concatenate([np.ones((runs, 1, s.N), bool), ~dead_after[:, :-1]], axis=1)
+    dead_after = (rng.random((runs, s.search.T_f, s.search.N)) < k).cumsum(axis=1) > 0
+    alive_at_scan = np.concatenate([np.ones((runs, 1, s.search.N), bool), ~dead_after[:, :-1]], axis=1)
     cov, unc = np.empty(runs), np.empty(runs)
     C = grid.n_cells
     for r in range(runs):

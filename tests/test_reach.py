@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mission_ctrl.scenario import from_dict, preset
+from sim_bridge.scenario import from_dict, preset
 from mission_ctrl.search import reach as reach_mod
 from mission_ctrl.search.grid import DX, DY, UNREACHABLE, make_grid
 from mission_ctrl.search.reach import (
@@ -134,7 +134,7 @@ def test_planner_on_tiled_reach_makes_the_oracle_decisions(seed, keys):
     # edge, the east and west ones in the corners' reach
     base = {"Lx": 32, "Ly": 28, "N": 8, "targets": 45, "M": 11, "T_f": 30}
     s = from_dict({**base, **keys}, preset("paper"))
-    assert isinstance(make_grid(s.Lx, s.Ly).reach(), TiledReach)
+    assert isinstance(make_grid(s.search.Lx, s.search.Ly).reach(), TiledReach)
     fast = run_batch(s, "cooperative", [0], seed=seed, record_paths=True)
     oracle = run_reference(s, "cooperative", 0, seed=seed)
     np.testing.assert_array_equal(fast.paths, oracle.paths)

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from mission_ctrl import scenario as sc
+from sim_bridge import scenario as sc
 from sim_bridge.direct import run_batch
 from sim_bridge.output import RUN_COLUMNS
 
@@ -15,7 +15,7 @@ from sim_bridge.output import RUN_COLUMNS
 def test_run_writes_its_folder_and_equals_run_0_of_the_experiment(tmp_path):
     out = tmp_path / "run"
     r = subprocess.run(
-        [sys.executable, "-m", "mission_ctrl.cli", "run", "--seed", "4", "--steps", "60",
+        [sys.executable, "-m", "sim_bridge.cli", "run", "--seed", "4", "--steps", "60",
          "--strategy", "greedy", "--out", str(out), "-q"],
         capture_output=True, text=True, timeout=120,
     )
@@ -33,7 +33,7 @@ def test_run_writes_its_folder_and_equals_run_0_of_the_experiment(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["final"]["found"] == int(m.found[0, -1])
     assert len(summary["vehicles"]) == 5
-    assert sc.load(out / "config.toml").T_f == 60
+    assert sc.load(out / "config.toml").search.T_f == 60
     assert (out / "map.png").read_bytes()[:4] == b"\x89PNG"
     # the flown paths as missions: takeoff, one waypoint per cell flown, RTL
     from mission_ctrl.plans import read_geojson, read_plan, read_waypoints
@@ -49,7 +49,7 @@ def test_run_writes_its_folder_and_equals_run_0_of_the_experiment(tmp_path):
 def test_run_refuses_bad_input_before_writing(tmp_path):
     for args in (["--strategy", "nope"], ["--steps", "0"], ["--set", "pc=0.01"]):
         r = subprocess.run(
-            [sys.executable, "-m", "mission_ctrl.cli", "run", *args, "--out", str(tmp_path / "x")],
+            [sys.executable, "-m", "sim_bridge.cli", "run", *args, "--out", str(tmp_path / "x")],
             capture_output=True, text=True, timeout=60,
         )
         assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr

@@ -5,15 +5,15 @@ import sys
 
 import pytest
 
-from mission_ctrl import scenario as sc
+from sim_bridge import scenario as sc
 
 
 def test_paper_preset_is_section_v():
     s = sc.preset("paper")
-    assert (s.N, s.Lx, s.Ly, s.targets, s.M) == (5, 20, 20, 20, 5)
-    assert (s.phi, s.pkill, s.pc, s.pf, s.theta, s.T, s.T_f, s.runs) == (
+    assert (s.search.N, s.search.Lx, s.search.Ly, s.world.targets, s.world.M) == (5, 20, 20, 20, 5)
+    assert (s.world.phi, s.world.pkill, s.search.pc, s.search.pf, s.search.theta, s.search.T, s.search.T_f, s.experiment.runs) == (
         2.0, 0.2, 0.8, 0.1, 0.95, 3, 250, 50)
-    assert s.strategies == ("cooperative", "greedy", "random")
+    assert s.experiment.strategies == ("cooperative", "greedy", "random")
 
 
 def test_toml_round_trip_gives_the_same_scenario(tmp_path):
@@ -25,9 +25,9 @@ def test_toml_round_trip_gives_the_same_scenario(tmp_path):
 
 def test_set_reads_like_the_paper():
     s = sc.apply_sets(sc.preset("paper"), ["T=4", "pkill=0.1", "attack_metric=euclidean"])
-    assert s.T == 4 and s.pkill == 0.1 and s.attack_metric == "euclidean"
-    assert s.strategy_params("greedy").T == 1 and s.strategy_params("greedy").w_c == 0.0
-    assert s.strategy_params("cooperative:T=2:w_c=0").T == 2
+    assert s.search.T == 4 and s.world.pkill == 0.1 and s.world.attack_metric == "euclidean"
+    assert s.search.strategy_params("greedy").T == 1 and s.search.strategy_params("greedy").w_c == 0.0
+    assert s.search.strategy_params("cooperative:T=2:w_c=0").T == 2
 
 
 BAD = [
@@ -92,7 +92,7 @@ def test_malformed_files_are_refused_with_the_file_name(tmp_path):
 
 def run_cli(*args, cwd=None):
     return subprocess.run(
-        [sys.executable, "-m", "mission_ctrl.cli", *args], capture_output=True, text=True,
+        [sys.executable, "-m", "sim_bridge.cli", *args], capture_output=True, text=True,
         timeout=120, cwd=cwd,
     )
 
@@ -120,7 +120,7 @@ def test_scenario_command_prints_loadable_toml(tmp_path):
     assert r.returncode == 0
     f = tmp_path / "s.toml"
     f.write_text(r.stdout)
-    assert sc.load(f).T == 5
+    assert sc.load(f).search.T == 5
 
 
 @pytest.mark.parametrize("command", ["experiment", "scenario"])

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from mission_ctrl import scenario as sc
+from sim_bridge import scenario as sc
 from sim_bridge import sweep as sw
 
 VARY = [("w_c", [0.0, 1.0]), ("T", [1, 2])]
@@ -72,14 +72,14 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_work(tmp_path):
 
 def test_bad_variations_are_refused(tmp_path):
     for vary in (["w_x=1,2"], ["T=0,1"], ["pc=0.05"], ["T"], ["seed=1,2"]):
-        r = subprocess.run([sys.executable, "-m", "mission_ctrl.cli", "sweep", "--vary", *vary,
+        r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "sweep", "--vary", *vary,
                             "--out", str(tmp_path / "x")], capture_output=True, text=True,
                            timeout=60)
         assert r.returncode == 2 and r.stderr.count("\n") == 1, (vary, r.stderr)
 
 
 def test_sweep_command_writes_csv_and_figure(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "mission_ctrl.cli", "sweep", "--vary", "w_c=0,1",
+    r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "sweep", "--vary", "w_c=0,1",
                         "--runs", "4", "--set", "T_f=20", "--out", str(tmp_path), "-q",
                         "--workers", "2"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

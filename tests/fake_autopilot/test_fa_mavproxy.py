@@ -132,7 +132,7 @@ def test_mavproxy_loads_a_mission_written_by_coopsearch_plan(tmp_path):
     from mission_ctrl.plans import read_waypoints
 
     out = tmp_path / "plan"
-    r = subprocess.run([sys.executable, "-m", "mission_ctrl.cli", "plan", "--seed", "3",
+    r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "plan", "--seed", "3",
                         "--set", "T_f=20", "--format", "waypoints", "--out", str(out)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
@@ -166,7 +166,7 @@ def test_mavproxy_watches_a_coopsearch_run_on_the_gcs_port(tmp_path):
     proc, reader = _start_mavproxy(port, tmp_path)
     try:
         run = subprocess.run(
-            [sys.executable, "-m", "mission_ctrl.cli", "run", "--transport", "mavlink",
+            [sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
              "--steps", "12", "--gcs", f"udpout:127.0.0.1:{port}", "--out", str(tmp_path / "run"),
              "-q"], capture_output=True, text=True, timeout=120)
         assert run.returncode == 0, run.stderr
