@@ -18,7 +18,9 @@ import sys
 import threading
 from typing import Sequence
 
+from .flavours import flavour_names
 from .link import FaultConfig, load_signing_key, parse_endpoint
+from .models import model_names
 from .services.mission import MissionFaults
 from .swarm import Swarm
 from .vehicle import DEFAULT_HOME, VehicleConfig
@@ -90,8 +92,8 @@ def _mission_fault(text: str) -> str:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="fake-autopilot", description="Lightweight simulated MAVLink autopilot(s) (PX4 or ArduPilot flavour).")
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the first vehicle (default 1)")
-    p.add_argument("--autopilot", choices=["px4", "ardupilot"], default="px4")
-    p.add_argument("--vehicle", choices=["copter", "plane"], default="copter")
+    p.add_argument("--autopilot", choices=flavour_names(), default="px4")
+    p.add_argument("--vehicle", choices=model_names(), default="copter")
     p.add_argument("--connect", default="udpout:127.0.0.1:14540",
                    help="udpout:HOST:PORT (send to a ground station) or udpin:HOST:PORT (listen)")
     p.add_argument("--speedup", type=_positive, default=1.0, help="simulated seconds per wall second")

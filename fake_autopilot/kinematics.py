@@ -5,7 +5,8 @@ Positions are metres in a local tangent plane at home (north, east, up above hom
 simple (no wind, no attitude dynamics) but respect the limits ground stations and the
 planner care about: horizontal speed and acceleration, climb and sink rates, yaw rate
 for the copter, and for the plane a speed band (it cannot stop) and a bank-limited turn
-rate (it cannot turn on the spot).
+rate (it cannot turn on the spot). Each airframe's limits and step function are chosen
+by its vehicle model (:mod:`fake_autopilot.models`).
 """
 
 from __future__ import annotations
@@ -59,12 +60,6 @@ class Limits:
     def turn_radius(self, speed: float | None = None) -> float:
         v = self.cruise_speed if speed is None else speed
         return v / self.turn_rate(v) if self.min_speed > 0 else 0.0
-
-
-COPTER_LIMITS = Limits(cruise_speed=10.0, max_speed=15.0, min_speed=0.0, climb_rate=2.5,
-                       sink_rate=1.5, accel=4.0)
-PLANE_LIMITS = Limits(cruise_speed=18.0, max_speed=25.0, min_speed=12.0, climb_rate=4.0,
-                      sink_rate=3.0, accel=2.0, max_bank=math.radians(45.0))
 
 
 @dataclass

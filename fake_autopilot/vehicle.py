@@ -14,73 +14,29 @@ import math
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any, Callable
 
 from coopsearch_dialect import mavlink as mav
 
 from . import flavours as fl
-from .kinematics import COPTER_LIMITS, PLANE_LIMITS, Geo, Guidance, KinState, step_copter, step_plane
-from .link import FaultConfig, Link
+from . import models
+from .config import DEFAULT_HOME, VehicleConfig
+from .kinematics import Geo, Guidance, KinState
+from .link import Link
 from .navigation import Navigator
 from .services import AUTOPILOT_COMPONENT, Service
 from .services.command import CommandService
 from .services.ftp import FtpService
 from .services.heartbeat import HeartbeatService
-from .services.mission import MissionFaults, MissionService
+from .services.mission import MissionService
 from .services.param import ParamService
 from .services.sensor import SensorComponent
 from .services.telemetry import TelemetryService
 
 log = logging.getLogger(__name__)
 
-DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # the PX4 SITL default home
-
-
-@dataclass
-class VehicleConfig:
-    """Configuration of one simulated vehicle."""
-
-    sysid: int = 1
-    autopilot: str = "px4"  # px4 | ardupilot
-    vehicle: str = "copter"  # copter | plane
-    endpoint: str = "udpout:127.0.0.1:14540"
-    home: tuple[float, float, float] = DEFAULT_HOME  # lat, lon (deg), alt AMSL (m)
-    heading_deg: float = 0.0
-    arm_settle_s: float | None = None  # None: flavour default (ArduPilot 5 s, PX4 0 s)
-    faults: FaultConfig = field(default_factory=FaultConfig)
-    mission_faults: MissionFaults = field(default_factory=MissionFaults)
-    signing_key: bytes | None = None
-    sensor_component: int = mav.MAV_COMP_ID_ONBOARD_COMPUTER
-    scan_retry_s: float = 0.2  # first repeat of an unacknowledged scan (wall s) ...
-    scan_retry_max_s: float = 0.5  # ... doubling up to this; small, as repeats are cheap
-    max_dt: float = 0.1  # largest physics sub-step, simulated seconds
-    # periodic heartbeats (autopilot and payload, 1 Hz of simulated time) at most this often
-    # in wall time; 0: no limit. A lockstep clock that runs at tens of times real time
-    # would otherwise beat tens of times a second. Beats on events are never held back.
-    heartbeat_min_wall_s: float = 0.0
-
-    def validate(self) -> None:
-        if not 1 <= self.sysid <= 255:
-            raise ValueError(f"sysid must be 1..255, got {self.sysid}")
-        if self.autopilot not in fl.FLAVOURS:
-            raise ValueError(f"autopilot must be one of {', '.join(fl.FLAVOURS)}, got {self.autopilot!r}")
-        if self.vehicle not in ("copter", "plane"):
-            raise ValueError(f"vehicle must be copter or plane, got {self.vehicle!r}")
-        lat, lon, alt = self.home
-        if not (-90 <= lat <= 90 and -180 <= lon <= 180 and math.isfinite(alt)):
-            raise ValueError(f"home out of range: {self.home}")
-        if not 1 <= self.sensor_component <= 255 or self.sensor_component == AUTOPILOT_COMPONENT:
-            raise ValueError("sensor component must be 2..255")
-        if self.arm_settle_s is not None and not self.arm_settle_s >= 0:
-            raise ValueError("arm settle time must be >= 0")
-        if not 0 < self.scan_retry_s <= self.scan_retry_max_s:
-            raise ValueError("scan retry times must satisfy 0 < scan_retry_s <= scan_retry_max_s")
-        if not 0 < self.max_dt <= 1.0:
-            raise ValueError("max_dt must be in (0, 1]")
-        if not 0 <= self.heartbeat_min_wall_s <= 1.0:
-            raise ValueError("heartbeat_min_wall_s must be in [0, 1]")
-        self.faults.validate()
+__all__ = ["Vehicle", "VehicleConfig", "DEFAULT_HOME"]
 
 
 class Vehicle:
@@ -91,11 +47,12 @@ class Vehicle:
         self.config = config
         self.lock = lock or threading.RLock()
         self.flavour = fl.get_flavour(config.autopilot)
+        self.model = models.get_model(config.vehicle)
         self.geo = Geo(*config.home)
         self.sim_time = 0.0
         self.state = KinState(heading=math.radians(config.heading_deg) % (2 * math.pi))
-        self.limits = replace(PLANE_LIMITS if config.vehicle == "plane" else COPTER_LIMITS)
-        self.mav_type = mav.MAV_TYPE_FIXED_WING if config.vehicle == "plane" else mav.MAV_TYPE_QUADROTOR
+        self.limits = replace(self.model.limits)
+        self.mav_type = self.model.mav_type
         self.settle_s = self.flavour.default_arm_settle_s if config.arm_settle_s is None else config.arm_settle_s
         self.link = Link(config.endpoint, replace(config.faults), config.signing_key, lambda: self.sim_time)
         self.stats: Counter = self.link.stats  # one set of counters for the link and the services
@@ -192,11 +149,7 @@ class Vehicle:
         self._apply_params()
 
     def _apply_params(self) -> None:
-        if self.config.vehicle == "plane":
-            self.limits.cruise_speed = self.setting("plane_speed", "plane_speed", self.limits.cruise_speed)
-        else:
-            self.limits.cruise_speed = self.setting("wp_speed", "wp_speed", self.limits.cruise_speed)
-            self.limits.climb_rate = self.setting("climb", "climb", self.limits.climb_rate)
+        self.model.tune(self)
 
     def settling(self) -> bool:
         return self.sim_time < self.settle_s
@@ -345,7 +298,7 @@ class Vehicle:
         s = self.state
         g = Guidance("fall") if self.motors_off_in_air else self.navigator.guidance(dt)
         self.last_guidance = g
-        (step_plane if self.config.vehicle == "plane" else step_copter)(s, self.limits, g, dt)
+        self.model.step(s, self.limits, g, dt)
         if self.motors_off_in_air and not s.airborne:
             self.motors_off_in_air = False
         if self.armed:

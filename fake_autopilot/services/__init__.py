@@ -8,10 +8,7 @@ does periodic work in :meth:`Service.tick` (after each physics step, simulated t
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable
-
-if TYPE_CHECKING:
-    from ..vehicle import Vehicle
+from typing import Any, Callable
 
 AUTOPILOT_COMPONENT = 1
 
@@ -21,7 +18,7 @@ class Service:
 
     component: int = AUTOPILOT_COMPONENT
 
-    def __init__(self, vehicle: "Vehicle") -> None:
+    def __init__(self, vehicle: Any) -> None:  # the Vehicle (not imported: it imports the services)
         self.v = vehicle
 
     def handlers(self) -> dict[str, Callable[[Any], None]]:

@@ -1,7 +1,8 @@
 """Command service: COMMAND_LONG and COMMAND_INT with COMMAND_ACK, legacy SET_MODE,
 and SET_POSITION_TARGET_GLOBAL_INT.
 
-Each supported MAV_CMD has one handler returning a MAV_RESULT. Unknown commands get
+Each supported MAV_CMD has one handler returning a MAV_RESULT, registered in the table
+:data:`COMMANDS` by the :func:`handles` decorator. Unknown commands get
 MAV_RESULT_UNSUPPORTED; commands not allowed in the current state get DENIED (or
 FAILED where the real autopilot says so, e.g. ArduPilot's arming checks). Unused
 parameters may be NaN, as MAVSDK sends them.
@@ -41,31 +42,27 @@ def _finite(x: float) -> bool:
     return x is not None and math.isfinite(x)
 
 
-class CommandService(Service):
-    """Dispatches commands to handlers and acknowledges each one."""
+Handler = Callable[["CommandService", Cmd], int]
 
-    def __init__(self, vehicle: Any) -> None:
-        super().__init__(vehicle)
-        C = mav
-        self.table: dict[int, Callable[[Cmd], int]] = {
-            C.MAV_CMD_COMPONENT_ARM_DISARM: self.arm_disarm,
-            C.MAV_CMD_NAV_TAKEOFF: self.takeoff,
-            C.MAV_CMD_NAV_LAND: self.land,
-            C.MAV_CMD_NAV_RETURN_TO_LAUNCH: self.rtl,
-            C.MAV_CMD_MISSION_START: self.mission_start,
-            C.MAV_CMD_DO_SET_MODE: self.do_set_mode,
-            C.MAV_CMD_DO_REPOSITION: self.reposition,
-            C.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
-            C.MAV_CMD_DO_FLIGHTTERMINATION: self.flight_termination,
-            C.MAV_CMD_DO_SET_MISSION_CURRENT: self.set_mission_current,
-            C.MAV_CMD_SET_MESSAGE_INTERVAL: lambda c: self.v.telemetry.set_message_interval(c.p[0], c.p[1]),
-            C.MAV_CMD_GET_MESSAGE_INTERVAL: self.get_message_interval,
-            C.MAV_CMD_REQUEST_MESSAGE: lambda c: self.v.telemetry.request_message(c.p[0]),
-            C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda c: self.v.telemetry.request_message(
-                C.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
-            C.MAV_CMD_DO_SET_HOME: self.set_home,
-            C.MAV_CMD_GET_HOME_POSITION: lambda c: self.v.telemetry.request_message(C.MAVLINK_MSG_ID_HOME_POSITION),
-        }
+# MAV_CMD -> handler, filled by @handles below: adding a command is one decorated method
+COMMANDS: dict[int, Handler] = {}
+
+
+def handles(*commands: int) -> Callable[[Handler], Handler]:
+    """Decorator: the method handles the MAV_CMDs ``commands`` and returns a MAV_RESULT."""
+
+    def register(fn: Handler) -> Handler:
+        for c in commands:
+            if c in COMMANDS:
+                raise ValueError(f"MAV_CMD {c} has two handlers")
+            COMMANDS[c] = fn
+        return fn
+
+    return register
+
+
+class CommandService(Service):
+    """Dispatches commands to the handlers of :data:`COMMANDS` and acknowledges each one."""
 
     def handlers(self):
         return {
@@ -93,13 +90,13 @@ class CommandService(Service):
         self.execute(Cmd(m.command, p, m.frame, True, (m.get_srcSystem(), m.get_srcComponent())))
 
     def execute(self, c: Cmd) -> None:
-        handler = self.table.get(c.command)
+        handler = COMMANDS.get(c.command)
         if handler is None:
             result = mav.MAV_RESULT_UNSUPPORTED
             self.v.stats["cmd_unsupported"] += 1
         else:
             try:
-                result = handler(c)
+                result = handler(self, c)
             except (ValueError, OverflowError):  # absurd numbers in a parameter
                 self.v.stats["rx_invalid_field"] += 1
                 result = mav.MAV_RESULT_DENIED
@@ -109,6 +106,7 @@ class CommandService(Service):
         self.v.after_ack.clear()
 
     # -- handlers -------------------------------------------------------------------------
+    @handles(mav.MAV_CMD_COMPONENT_ARM_DISARM)
     def arm_disarm(self, c: Cmd) -> int:
         arm = c.param(1)
         force = c.param(2) == FORCE_MAGIC
@@ -118,13 +116,14 @@ class CommandService(Service):
             return self.v.disarm(force=force)
         return R.MAV_RESULT_DENIED
 
+    @handles(mav.MAV_CMD_NAV_TAKEOFF)
     def takeoff(self, c: Cmd) -> int:
         v = self.v
         if not v.armed:
             v.statustext("Takeoff denied: not armed", mav.MAV_SEVERITY_WARNING)
             return R.MAV_RESULT_DENIED
         if v.state.airborne:
-            return R.MAV_RESULT_DENIED if v.config.vehicle == "plane" else R.MAV_RESULT_ACCEPTED
+            return v.model.airborne_takeoff_result
         alt = c.param(7)
         if v.flavour.takeoff_alt_amsl:
             default = v.setting("takeoff_alt", "takeoff_alt", 2.5)
@@ -143,11 +142,13 @@ class CommandService(Service):
         v.navigator.request_takeoff(alt)
         return R.MAV_RESULT_ACCEPTED
 
+    @handles(mav.MAV_CMD_NAV_LAND)
     def land(self, c: Cmd) -> int:
         if not self.v.state.airborne:
             return R.MAV_RESULT_DENIED
         return self._mode_for(fl.LAND, "land")
 
+    @handles(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
     def rtl(self, c: Cmd) -> int:
         if not self.v.armed:
             return R.MAV_RESULT_DENIED
@@ -162,6 +163,7 @@ class CommandService(Service):
         v.set_mode(mode, reason=reason)
         return R.MAV_RESULT_ACCEPTED
 
+    @handles(mav.MAV_CMD_MISSION_START)
     def mission_start(self, c: Cmd) -> int:
         v = self.v
         items = v.mission.plan(mav.MAV_MISSION_TYPE_MISSION)
@@ -177,6 +179,7 @@ class CommandService(Service):
             v.navigator.set_current(int(start))
         return R.MAV_RESULT_ACCEPTED
 
+    @handles(mav.MAV_CMD_DO_SET_MODE)
     def do_set_mode(self, c: Cmd) -> int:
         v = self.v
         mode = v.flavour.mode_from_command(v.config.vehicle, c.p[0], c.p[1], c.p[2])
@@ -195,6 +198,7 @@ class CommandService(Service):
             return
         v.request_mode(mode)
 
+    @handles(mav.MAV_CMD_DO_REPOSITION)
     def reposition(self, c: Cmd) -> int:
         v = self.v
         if not v.armed or not v.state.airborne:
@@ -239,6 +243,7 @@ class CommandService(Service):
         v.navigator.guided = (n, e, up)
         v.navigator.arrived = False
 
+    @handles(mav.MAV_CMD_DO_CHANGE_SPEED)
     def change_speed(self, c: Cmd) -> int:
         spd = c.param(2)
         if spd is None or spd == -1:
@@ -249,6 +254,7 @@ class CommandService(Service):
         self.v.navigator.speed = min(spd, lim.max_speed)
         return R.MAV_RESULT_ACCEPTED
 
+    @handles(mav.MAV_CMD_DO_FLIGHTTERMINATION)
     def flight_termination(self, c: Cmd) -> int:
         p1 = c.param(1)
         if p1 is None or p1 < 0.5:
@@ -256,12 +262,14 @@ class CommandService(Service):
         self.v.terminate("Flight termination commanded")
         return R.MAV_RESULT_ACCEPTED
 
+    @handles(mav.MAV_CMD_DO_SET_MISSION_CURRENT)
     def set_mission_current(self, c: Cmd) -> int:
         seq = c.param(1)
         if seq is None or seq != int(seq):
             return R.MAV_RESULT_DENIED
         return R.MAV_RESULT_ACCEPTED if self.v.mission.set_current(int(seq)) else R.MAV_RESULT_DENIED
 
+    @handles(mav.MAV_CMD_GET_MESSAGE_INTERVAL)
     def get_message_interval(self, c: Cmd) -> int:
         mid = c.param(1)
         if mid is None or mid != int(mid):
@@ -270,6 +278,7 @@ class CommandService(Service):
         self.v.after_ack.append(lambda: self.send(msg))
         return R.MAV_RESULT_ACCEPTED
 
+    @handles(mav.MAV_CMD_DO_SET_HOME)
     def set_home(self, c: Cmd) -> int:
         v = self.v
         if c.param(1) == 1.0:
@@ -281,3 +290,19 @@ class CommandService(Service):
             return R.MAV_RESULT_DENIED
         v.set_home(lat, lon, alt)
         return R.MAV_RESULT_ACCEPTED
+
+    @handles(mav.MAV_CMD_SET_MESSAGE_INTERVAL)
+    def set_message_interval(self, c: Cmd) -> int:
+        return self.v.telemetry.set_message_interval(c.p[0], c.p[1])
+
+    @handles(mav.MAV_CMD_REQUEST_MESSAGE)
+    def request_message(self, c: Cmd) -> int:
+        return self.v.telemetry.request_message(c.p[0])
+
+    @handles(mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
+    def request_autopilot_capabilities(self, c: Cmd) -> int:
+        return self.v.telemetry.request_message(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+
+    @handles(mav.MAV_CMD_GET_HOME_POSITION)
+    def get_home_position(self, c: Cmd) -> int:
+        return self.v.telemetry.request_message(mav.MAVLINK_MSG_ID_HOME_POSITION)

@@ -159,7 +159,7 @@ class TelemetryService(Service):
     def attitude(self) -> Any:
         s = self.v.state
         yaw = s.heading if s.heading <= math.pi else s.heading - 2 * math.pi
-        pitch = math.atan2(s.vz, max(s.speed, 1.0)) if self.v.config.vehicle == "plane" else 0.0
+        pitch = self.v.model.pitch(s)
         return M.MAVLink_attitude_message(self.v.boot_ms(), s.roll, pitch, yaw, 0.0, 0.0, 0.0)
 
     def _vel(self) -> tuple[float, float, float]:
@@ -203,7 +203,7 @@ class TelemetryService(Service):
 
     def autopilot_version(self) -> Any:
         v = self.v
-        uid = (0xFA << 56) | (v.config.sysid << 8) | (1 if v.config.vehicle == "copter" else 2)
+        uid = (0xFA << 56) | (v.config.sysid << 8) | v.model.airframe_id
         return M.MAVLink_autopilot_version_message(
             v.flavour.capabilities(), v.flavour.flight_sw_version, 0, 0, 0,
             [0] * 8, [0] * 8, [0] * 8, 0x1209, 0x5741, uid, [0] * 18)
