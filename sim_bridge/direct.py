@@ -18,7 +18,7 @@ from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
 from .scenario import Scenario
-from .world import SensorModel, World, world_draws
+from .world import SimWorld, World, world_draws
 
 METRICS = ("found", "true", "false", "uncertainty", "alive")
 
@@ -40,24 +40,21 @@ class RunMetrics:
 
 
 class DirectRun:
-    """R runs of one strategy stepped together; :meth:`step` advances one time step."""
+    """R runs of one strategy stepped together; :meth:`step` advances one time step.
+
+    A scheduler of the batched search session over the world contract: decide, move,
+    scan (the world's readings), lose (the world's kills), next step."""
 
     def __init__(self, scenario: Scenario, strategy: str, runs: Sequence[int],
                  seed: int | None = None) -> None:
         self.scenario, s = scenario, scenario.search
         self.seed = scenario.experiment.seed if seed is None else seed
-        self.runs = np.asarray(list(runs), dtype=np.int64)
+        self.world = SimWorld(scenario, self.seed, runs)
+        self.runs, self.worlds, self.is_target = self.world.runs, self.world.worlds, self.world.is_target
         self.grid = make_grid(s.Lx, s.Ly)
-        self.sensor = SensorModel(s.pc, s.pf)
-        self.worlds = [World.draw(scenario, self.seed, int(r)) for r in self.runs]
-        self.is_target = np.stack([w.target_mask for w in self.worlds])  # (R, C)
-        threat = np.stack([w.threat for w in self.worlds])
         self.session = SearchSession(
-            self.grid, s.strategy_params(strategy), threat, s.N, s.p0, s.confirm
+            self.grid, s.strategy_params(strategy), self.world.threat, s.N, s.p0, s.confirm
         )
-        draws = [world_draws(scenario, self.seed, int(r)) for r in self.runs]
-        self.u_sensor = np.stack([d[0] for d in draws])  # (R, T_f, N)
-        self.u_threat = np.stack([d[1] for d in draws])
         self.keys = np.stack([tie_keys(self.seed, int(r), s.T_f, s.N) for r in self.runs])
 
     @property
@@ -71,21 +68,12 @@ class DirectRun:
         ses, t = self.session, self.session.t
         ses.decide(self.keys[:, t])
         cells = ses.advance()  # (R, N) the cells just entered
-        alive = ses.fleet.alive
-        run_of = np.broadcast_to(np.arange(cells.shape[0])[:, None], cells.shape)
-        readings = self.sensor.read(np.take_along_axis(self.is_target, cells, axis=1), self.u_sensor[:, t])
-        # scans of one cell are applied one after another, in UAV order: the k-th live UAV
-        # in a cell of a run scans in round k, and each round is one vectorised update
-        same = (cells[:, :, None] == cells[:, None, :]) & alive[:, None, :]
-        rank = np.tril(same, k=-1).sum(axis=2)  # live UAVs before i in i's cell
-        for k in range(int(rank[alive].max(initial=-1)) + 1):
-            r, i = np.nonzero(alive & (rank == k))
-            ses.maps.apply_scan(
-                run_of[r, i], cells[r, i], readings[r, i], ses.params.pc, ses.params.pf,
-                ses.params.theta, ses.confirm,
-            )
-        k_here = np.take_along_axis(ses.maps.threat, cells, axis=1)
-        ses.lose(alive & (self.u_threat[:, t] < k_here))
+        alive = ses.alive
+        readings, killed = self.world.on_arrivals(t + 1, cells)
+        r, i = np.nonzero(alive)  # run-major, UAV order within a run
+        ses.report_scans(r, i, cells[r, i], readings[r, i])
+        ses.report_loss(alive & killed)
+        ses.end_step()
 
 
 def run_batch(

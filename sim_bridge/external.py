@@ -26,7 +26,7 @@ from mission_ctrl.geo import GeoGrid
 from mission_ctrl.link.transport import Endpoint
 
 from .scenario import Scenario
-from .world import Outcomes
+from .world import SimWorld
 
 SENSOR_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 RETRY_S = 0.2
@@ -55,9 +55,9 @@ class _Vehicle:
 class ExternalBridge:
     """Relays N external vehicles to a ground link and plays the world for them."""
 
-    def __init__(self, connects: list[str], s: Scenario, geo: GeoGrid, outcomes: Outcomes,
+    def __init__(self, connects: list[str], s: Scenario, geo: GeoGrid, world: SimWorld,
                  first_cells: list[tuple[int, int]]) -> None:
-        self.s, self.geo, self.outcomes = s, geo, outcomes
+        self.s, self.geo, self.world = s, geo, world
         self.first_cells = first_cells
         self.radius = geo.cell_size / 4
         self.vehicles: list[_Vehicle] = []
@@ -200,7 +200,7 @@ class ExternalBridge:
             v.last_scanned = v.target
             k = v.step = v.step + 1
             c = y * s.search.Lx + x
-            b = self.outcomes.reading(k, i, c)
+            b, killed = self.world.on_arrival(i, c, k)
             msg = mavlink.MAVLink_coopsearch_scan_message(
                 v.session, v.seq, int(k * 1e6), k, x, y, int(v.lat * 1e7), int(v.lon * 1e7),
                 float(v.alt or 0.0), math.nan, int(b))
@@ -210,6 +210,6 @@ class ExternalBridge:
             v.seq += 1
             self._to_ground(v, frame)
             self.scans += 1
-            if k <= s.search.T_f and self.outcomes.shot(k, i, c):
+            if k <= s.search.T_f and killed:
                 v.doomed = f"shot down over cell ({x}, {y})"
                 self.kills.append((k, i, v.doomed))

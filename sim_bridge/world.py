@@ -7,6 +7,7 @@ Sensor and threat models turn a uniform draw into a reading or a kill, so that a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -69,33 +70,45 @@ class World:
         return m
 
 
-def world_draws(scenario: Scenario, seed: int, run: int) -> tuple[np.ndarray, np.ndarray]:
-    """Sensor and threat uniforms of one run, each ``(T_f, N)`` (step-major)."""
-    shape = (scenario.search.T_f, scenario.search.N)
+def world_draws(scenario: Scenario, seed: int, run: int, steps: int | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Sensor and threat uniforms of one run, each ``(steps, N)`` (step-major; default
+    ``T_f`` steps). A longer draw begins with the same values."""
+    shape = (scenario.search.T_f if steps is None else steps, scenario.search.N)
     return stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape)
 
 
-@dataclass(frozen=True)
-class Outcomes:
-    """What the world decides, one UAV and one step (k = 1, 2, ...) at a time: the reading
-    of the cell it is over, and whether the threats destroy it there. The runners over
-    MAVLink ask this as each vehicle reaches its cell; the draws are the direct run's,
-    plus one extra step (the survivors' last scan after T_f)."""
+class SimWorld:
+    """The world contract, one for every runner: what happens when a vehicle arrives.
 
-    world: World
-    sensor: SensorModel
-    u_sensor: np.ndarray  # (T_f + 1, N)
-    u_threat: np.ndarray
+    R runs of a scenario (run indices ``runs`` of ``seed``): their truth (targets,
+    threats, the threat map) and their sensor and threat draws. At its k-th arrival
+    (step k = 1, 2, ...) a vehicle scans the cell it is over and the threats then act on
+    it there: :meth:`on_arrival` for one vehicle (the runners over MAVLink ask as each
+    vehicle reaches its cell), :meth:`on_arrivals` for every vehicle of every run at once
+    (the direct runner). The draws go one step past T_f: the survivors' last scan.
+    """
 
-    @classmethod
-    def draw(cls, scenario: Scenario, world: World, seed: int, run: int = 0) -> Outcomes:
+    def __init__(self, scenario: Scenario, seed: int, runs: Sequence[int] = (0,)) -> None:
         s = scenario.search
-        shape = (s.T_f + 1, s.N)
-        return cls(world, SensorModel(s.pc, s.pf),
-                   stream(seed, run, "sensor").random(shape), stream(seed, run, "threat").random(shape))
+        self.runs = np.asarray(list(runs), dtype=np.int64)
+        self.worlds = [World.draw(scenario, seed, int(r)) for r in self.runs]
+        self.sensor = SensorModel(s.pc, s.pf)
+        self.is_target = np.stack([w.target_mask for w in self.worlds])  # (R, C)
+        self.threat = np.stack([w.threat for w in self.worlds])  # (R, C), eq. 3
+        draws = [world_draws(scenario, seed, int(r), s.T_f + 1) for r in self.runs]
+        self.u_sensor = np.stack([d[0] for d in draws])  # (R, T_f + 1, N)
+        self.u_threat = np.stack([d[1] for d in draws])
 
-    def reading(self, k: int, i: int, cell: int) -> bool:
-        return bool(self.sensor.read(self.world.target_mask[cell], self.u_sensor[k - 1, i]))
+    def on_arrival(self, vehicle: int, cell: int, step: int, run: int = 0) -> tuple[bool, bool]:
+        """(reading, killed) of ``vehicle`` over ``cell`` at step ``step``."""
+        reading = self.sensor.read(self.is_target[run, cell], self.u_sensor[run, step - 1, vehicle])
+        killed = self.u_threat[run, step - 1, vehicle] < self.threat[run, cell]
+        return bool(reading), bool(killed)
 
-    def shot(self, k: int, i: int, cell: int) -> bool:
-        return bool(self.u_threat[k - 1, i] < self.world.threat[cell])
+    def on_arrivals(self, step: int, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(readings, killed), each ``(R, N)``, of every vehicle over ``cells`` ``(R, N)``."""
+        readings = self.sensor.read(np.take_along_axis(self.is_target, cells, axis=1),
+                                    self.u_sensor[:, step - 1])
+        killed = self.u_threat[:, step - 1] < np.take_along_axis(self.threat, cells, axis=1)
+        return readings, killed

@@ -2,12 +2,13 @@
 
 - :mod:`.transport`: UDP endpoints (``udpin:``/``udpout:``), per-peer parsing, counters;
 - :mod:`.ground`: :class:`GroundLink`, the receive loop, vehicles' states, scans;
-- :mod:`.heartbeat`: who is there and who is lost (termination heartbeat or silence);
+- :mod:`.heartbeat`: who is there, in what state;
+- :mod:`.liveness`: who is lost and why (termination, silence, no progress): one policy;
 - :mod:`.command`: COMMAND_LONG / COMMAND_INT with acks and retries;
 - :mod:`.action`: arm, modes, takeoff, reposition, RTL, land;
 - :mod:`.telemetry`: SET_MESSAGE_INTERVAL for the streams the planner needs;
 - :mod:`.mission`: upload, download, clear, set current, with the spec's timeouts;
-- :mod:`.flavours`: ArduPilot and PX4 differences, one class each.
+- :mod:`.flavours`: the registry of autopilot flavours (ArduPilot, PX4), one class each.
 """
 
 from .base import LinkError, Transaction

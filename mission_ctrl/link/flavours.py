@@ -1,8 +1,11 @@
-"""What differs between autopilots, as the ground side needs it: one class per family.
+"""What differs between autopilots, as the ground side needs it: a registry of flavours.
 
-Chosen from the vehicle's HEARTBEAT (``autopilot`` and ``type``). Each says how to command
-a named flight mode, how to read one back, and whether the vehicle keeps its home
-position as mission item 0 (ArduPilot does, PX4 does not).
+Each flavour is one small class carrying every difference the ground side knows of: the
+MAV_AUTOPILOT id it is recognised by (and written as, in plan files), the name users
+give it on the command line, how a named flight mode is commanded and read back, the
+frame of the takeoff altitude, and whether mission item 0 is the home position. The
+flavour of a vehicle is looked up from its HEARTBEAT (:func:`flavour_of`); adding an
+autopilot is one class with ``@register``, and nothing else on the ground side changes.
 """
 
 from __future__ import annotations
@@ -28,16 +31,30 @@ PX4_MODES = {
 }
 # the project's generic names for the modes a search needs
 GENERIC = ("GUIDED", "AUTO", "RTL", "LAND", "LOITER", "TAKEOFF")
+_FIXED_WING = frozenset({mavlink.MAV_TYPE_FIXED_WING})
 
 
 class FlavourError(ValueError):
-    """A mode this autopilot does not have."""
+    """A mode this autopilot does not have, or an autopilot name nobody registered."""
 
 
 @dataclass(frozen=True)
 class Flavour:
-    name: str
-    item0_is_home: bool
+    """One autopilot family as the ground side sees it."""
+
+    name: str  # as the autopilot calls itself
+    cli_name: str  # as users name it (``--autopilot``)
+    firmware: int  # MAV_AUTOPILOT: recognised by, and written into plan files as
+    item0_is_home: bool  # mission item 0 is the home position (not a mission item)
+    takeoff_altitude_amsl: bool  # NAV_TAKEOFF param7 is AMSL (else relative to home)
+
+    def matches(self, autopilot: int, vehicle_type: int) -> bool:
+        """Whether a HEARTBEAT with these fields comes from this flavour."""
+        return autopilot == self.firmware
+
+    def takeoff_altitude(self, above_home: float, home_amsl: float) -> float:
+        """NAV_TAKEOFF param7 for a flight altitude ``above_home`` metres."""
+        return above_home + (home_amsl if self.takeoff_altitude_amsl else 0.0)
 
     def set_mode_params(self, mode: str) -> tuple[float, float, float]:
         """param1..3 of MAV_CMD_DO_SET_MODE for a generic or native mode name."""
@@ -47,9 +64,26 @@ class Flavour:
         raise NotImplementedError
 
 
+# registration order is lookup order: the most specific match first
+_REGISTRY: list[Flavour] = []
+
+
+def register(flavour: Flavour) -> Flavour:
+    """Add a flavour to the registry (the first that matches a heartbeat wins)."""
+    if any(f.name == flavour.name for f in _REGISTRY):
+        raise ValueError(f"flavour {flavour.name!r} registered twice")
+    _REGISTRY.append(flavour)
+    return flavour
+
+
 @dataclass(frozen=True)
 class ArduPilot(Flavour):
     modes: tuple[tuple[str, int], ...] = ()
+    fixed_wing: bool = False
+
+    def matches(self, autopilot: int, vehicle_type: int) -> bool:
+        # ArduPilot is the fallback of every non-PX4 autopilot id (SITL, old firmware)
+        return autopilot != mavlink.MAV_AUTOPILOT_PX4 and (vehicle_type in _FIXED_WING) == self.fixed_wing
 
     def set_mode_params(self, mode: str) -> tuple[float, float, float]:
         table = dict(self.modes)
@@ -81,17 +115,44 @@ class PX4(Flavour):
         return f"PX4 {main}/{sub}"
 
 
-ARDUCOPTER = ArduPilot("ArduCopter", True, tuple(ARDUCOPTER_MODES.items()))
-ARDUPLANE = ArduPilot("ArduPlane", True, tuple(ARDUPLANE_MODES.items()))
-PX4_FLAVOUR = PX4("PX4", False)
+PX4_FLAVOUR = register(PX4("PX4", "px4", mavlink.MAV_AUTOPILOT_PX4, item0_is_home=False,
+                           takeoff_altitude_amsl=True))
+ARDUCOPTER = register(ArduPilot("ArduCopter", "ardupilot", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                item0_is_home=True, takeoff_altitude_amsl=False,
+                                modes=tuple(ARDUCOPTER_MODES.items())))
+ARDUPLANE = register(ArduPilot("ArduPlane", "arduplane", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                               item0_is_home=True, takeoff_altitude_amsl=False,
+                               modes=tuple(ARDUPLANE_MODES.items()), fixed_wing=True))
 
-_FIXED_WING = {mavlink.MAV_TYPE_FIXED_WING}
+
+def flavours() -> tuple[Flavour, ...]:
+    return tuple(_REGISTRY)
 
 
 def flavour_of(autopilot: int, vehicle_type: int) -> Flavour:
     """The flavour of a vehicle from its HEARTBEAT fields."""
-    if autopilot == mavlink.MAV_AUTOPILOT_PX4:
-        return PX4_FLAVOUR
-    if vehicle_type in _FIXED_WING:
-        return ARDUPLANE
+    for f in _REGISTRY:
+        if f.matches(autopilot, vehicle_type):
+            return f
+    return ARDUCOPTER
+
+
+def flavour_named(cli_name: str) -> Flavour:
+    """The flavour users call ``cli_name`` (``--autopilot px4``)."""
+    for f in _REGISTRY:
+        if f.cli_name == cli_name:
+            return f
+    raise FlavourError(f"unknown autopilot {cli_name!r} (known: {', '.join(cli_names())})")
+
+
+def cli_names() -> tuple[str, ...]:
+    """The names users may give (``choices`` of every ``--autopilot``), ArduPilot first."""
+    return tuple(sorted((f.cli_name for f in _REGISTRY), key=lambda n: (n != "ardupilot", n)))
+
+
+def flavour_of_firmware(firmware: int) -> Flavour:
+    """The flavour a plan file's ``firmwareType`` stands for (ArduPilot for unknown ids)."""
+    for f in _REGISTRY:
+        if f.firmware == firmware:
+            return f
     return ARDUCOPTER

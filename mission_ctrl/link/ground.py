@@ -15,14 +15,8 @@ from typing import Any, Callable, Iterable, Sequence
 from coopsearch_dialect import MSG_ID_SCAN, Scan, ScanReceiver
 
 from .base import LinkError, Transaction
-from .heartbeat import (
-    GCS_HEARTBEAT_PERIOD,
-    HEARTBEAT_TIMEOUT,
-    VehicleState,
-    check_silence,
-    gcs_heartbeat,
-    update_state,
-)
+from .heartbeat import GCS_HEARTBEAT_PERIOD, VehicleState, gcs_heartbeat, says_terminated, update_state
+from .liveness import HEARTBEAT_TIMEOUT, LivenessPolicy
 from .transport import GCS_SYSID, Transport
 
 
@@ -45,7 +39,7 @@ class GroundLink:
     ) -> None:
         self.transport = Transport(endpoints, forward)
         self.clock = clock
-        self.heartbeat_timeout = heartbeat_timeout
+        self.liveness = LivenessPolicy(heartbeat_timeout=heartbeat_timeout)
         self.fixed_team = team is not None
         self.vehicles: dict[int, VehicleState] = {s: VehicleState(s) for s in (team or ())}
         self.transactions: list[Transaction] = []
@@ -145,7 +139,8 @@ class GroundLink:
             self._next_heartbeat = now + GCS_HEARTBEAT_PERIOD
             self.send(gcs_heartbeat())
         for v in self.vehicles.values():
-            check_silence(v, now, self.heartbeat_timeout)
+            if v.heard and v.loss is None:
+                v.loss = self.liveness.silence(v.last_seen, now)
         return msgs
 
     def _dispatch(self, m: Any, now: float) -> None:
@@ -156,9 +151,11 @@ class GroundLink:
                 self.counters.unknown_system += 1
                 return
             v = self.vehicles[sysid] = VehicleState(sysid)
-        if v.lost is not None and v.lost.startswith("silent"):
-            v.lost = v.lost_at = None  # heard again after a silence: back in the team
+        if v.loss is not None and self.liveness.recovers(v.loss):
+            v.loss = None  # heard again after a silence: back in the team
         update_state(v, m, now)
+        if v.loss is None and says_terminated(m):
+            v.loss = self.liveness.terminated(now)
         if m.get_msgId() == MSG_ID_SCAN:
             self.send(self.scans.ack_for(m), sysid)
             scan = self.scans.accept(m)

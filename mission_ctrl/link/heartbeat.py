@@ -1,8 +1,8 @@
-"""The heartbeat service (ground side): who is there, in what state, and who is lost.
+"""The heartbeat service (ground side): who is there, and in what state.
 
-A vehicle is *lost* when it sends a HEARTBEAT in MAV_STATE_FLIGHT_TERMINATION (a shot-down
-vehicle's last word) or when it has been silent for longer than the timeout. The ground
-sends its own GCS heartbeat once a second, as ground stations do.
+Each vehicle's messages are folded into its :class:`VehicleState`; whether it is lost is
+decided by :mod:`.liveness`. The ground sends its own GCS heartbeat once a second, as
+ground stations do.
 """
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ from typing import Any
 from coopsearch_dialect import mavlink
 
 from .flavours import Flavour, flavour_of
+from .liveness import HEARTBEAT_TIMEOUT, Loss
 
 GCS_HEARTBEAT_PERIOD = 1.0  # s
-HEARTBEAT_TIMEOUT = 3.0  # s: silence after which a vehicle is lost (MAVSDK also uses 3 s)
+__all__ = ["GCS_HEARTBEAT_PERIOD", "HEARTBEAT_TIMEOUT", "VehicleState", "gcs_heartbeat",
+           "says_terminated", "update_state"]
 
 
 @dataclass
@@ -31,8 +33,7 @@ class VehicleState:
     base_mode: int = 0
     custom_mode: int = 0
     system_status: int = 0
-    lost: str | None = None  # None, "flight termination" or "silent for N s"
-    lost_at: float | None = None
+    loss: Loss | None = None  # set by the link's liveness policy
     lat: float | None = None  # degrees, GLOBAL_POSITION_INT
     lon: float | None = None
     relative_alt: float | None = None  # m
@@ -60,8 +61,17 @@ class VehicleState:
         return f.mode_name(self.custom_mode) if f else "?"
 
     @property
+    def lost(self) -> str | None:
+        """Why the vehicle is lost, in words (None: it is not)."""
+        return None if self.loss is None else str(self.loss)
+
+    @property
+    def lost_at(self) -> float | None:
+        return None if self.loss is None else self.loss.at
+
+    @property
     def alive(self) -> bool:
-        return self.heard and self.lost is None
+        return self.heard and self.loss is None
 
 
 def update_state(v: VehicleState, msg: Any, now: float) -> None:
@@ -77,8 +87,6 @@ def update_state(v: VehicleState, msg: Any, now: float) -> None:
         v.last_heartbeat = now
         v.autopilot, v.vehicle_type = msg.autopilot, msg.type
         v.base_mode, v.custom_mode, v.system_status = msg.base_mode, msg.custom_mode, msg.system_status
-        if msg.system_status == mavlink.MAV_STATE_FLIGHT_TERMINATION and v.lost is None:
-            v.lost, v.lost_at = "flight termination", now
     elif t == "GLOBAL_POSITION_INT":
         v.lat, v.lon = msg.lat / 1e7, msg.lon / 1e7
         v.relative_alt = msg.relative_alt / 1000.0
@@ -96,9 +104,11 @@ def update_state(v: VehicleState, msg: Any, now: float) -> None:
         v.statustext = (v.statustext + [msg.text])[-20:]
 
 
-def check_silence(v: VehicleState, now: float, timeout: float) -> None:
-    if v.heard and v.lost is None and now - v.last_seen > timeout:
-        v.lost, v.lost_at = f"silent for {timeout:g} s", now
+def says_terminated(msg: Any) -> bool:
+    """A vehicle's HEARTBEAT in MAV_STATE_FLIGHT_TERMINATION: its last word."""
+    return (msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
+            and msg.type != mavlink.MAV_TYPE_GCS
+            and msg.system_status == mavlink.MAV_STATE_FLIGHT_TERMINATION)
 
 
 def gcs_heartbeat() -> Any:

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .grid import Grid
-from .maps import certainty_update
 from .planner import PlannerParams
 from .session import SearchSession
 
@@ -33,13 +32,10 @@ def plan_open_loop(grid: Grid, params: PlannerParams, threat: np.ndarray, N: int
     ses = SearchSession(grid, params, threat, N, p0)
     states = np.empty((T_f + 1, N), dtype=np.int64)
     states[0] = ses.fleet.current[0]
-    chi = ses.maps.certainty
     for t in range(T_f):
         ses.decide(keys[t][None])
-        cells = ses.advance()[0]
-        for i in range(N):  # expected certainty grows where the team goes
-            chi[0, cells[i]] = certainty_update(chi[0, cells[i]])
-        ses.t += 1
+        ses.assume_scanned(ses.advance()[0])  # expected certainty grows where the team goes
+        ses.end_step()
         states[t + 1] = ses.fleet.current[0]
     cells = grid.cell_of[states]
     k = np.asarray(threat, dtype=float).reshape(-1)

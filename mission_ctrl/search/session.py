@@ -1,15 +1,18 @@
-"""The planner's view of a search in progress: maps, fleet, time, and the step cycle.
+"""The planner's view of a search in progress, and the one authority over it.
 
-Both runners drive the same object: the direct runner feeds it readings and kills drawn
-by the world in memory; the closed loop feeds it the scans and deaths that arrive over
-MAVLink. One step of the paper's pipeline (q = 1) is
+Maps, fleet and time change only through the events below; every runner is a scheduler
+that calls them in its own order. One step of the paper's pipeline (q = 1) is
 
 1. :meth:`decide`: every live UAV picks u(t+1) from the maps at time t;
 2. :meth:`advance`: every live UAV executes u(t) and enters a new cell;
-3. :meth:`scan` (once per UAV, in UAV order): Bayes and certainty updates;
-4. :meth:`lose`: the UAVs the threats destroyed;
+3. :meth:`report_scans`: the readings of the cells entered (Bayes and certainty updates);
+4. :meth:`report_loss`: the UAVs the threats destroyed;
+5. :meth:`end_step`: time is t + 1.
 
-after which time is t + 1.
+The direct runner calls them for R runs at once; the lockstep closed loop for one run as
+scans and deaths arrive over MAVLink. A free-running team has no common step: each
+vehicle decides (:meth:`decide_one`) and moves on (:meth:`advance_one`) on its own
+clock, and :meth:`reach` records how far the whole team has come.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import numpy as np
 
 from .fleet import Fleet
 from .grid import Grid
-from .maps import SearchMaps, uncertainty
+from .maps import SearchMaps, certainty_update, uncertainty
 from .planner import PlannerParams, decide
 
 
@@ -42,6 +45,7 @@ class SearchSession:
         self.t = 0
         self.decided: np.ndarray | None = None
 
+    # -- the step of a team that moves together ----------------------------------------------
     def decide(self, keys: np.ndarray) -> np.ndarray:
         """Next committed states ``(R, N)`` from the time-t maps (tie keys ``(R, N, 3)``)."""
         self.decided = decide(
@@ -56,15 +60,80 @@ class SearchSession:
         self.decided = None
         return self.grid.cell_of[self.fleet.current]
 
-    def scan(self, i: int, runs: np.ndarray, cells: np.ndarray, readings: np.ndarray) -> None:
-        """Readings of UAV ``i`` in the given runs (call in UAV order)."""
+    def report_scans(self, runs: np.ndarray, vehicles: np.ndarray, cells: np.ndarray,
+                     readings: np.ndarray) -> None:
+        """Readings of the given (run, vehicle) pairs, applied in the order given; scans
+        of one cell in one run are applied one after another, as separate scans."""
+        runs, cells = np.asarray(runs, np.int64), np.asarray(cells, np.int64)
+        readings = np.asarray(readings, bool)
+        if runs.size == 0:
+            return
+        # the k-th scan of a (run, cell) goes in round k; each round is one vectorised update
+        key = runs * self.grid.n_cells + cells
+        order = np.argsort(key, kind="stable")
+        sorted_key = key[order]
+        first = np.r_[0, np.flatnonzero(np.diff(sorted_key)) + 1]
+        start = np.repeat(first, np.diff(np.r_[first, key.size]))
+        rank = np.empty_like(order)
+        rank[order] = np.arange(key.size) - start
         p = self.params
-        self.maps.apply_scan(runs, cells, readings, p.pc, p.pf, p.theta, self.confirm)
+        for k in range(int(rank.max()) + 1):
+            sel = rank == k
+            self.maps.apply_scan(runs[sel], cells[sel], readings[sel], p.pc, p.pf, p.theta,
+                                 self.confirm)
 
-    def lose(self, killed: np.ndarray) -> None:
-        """UAVs destroyed in this step (``(R, N)`` bool); then time moves on."""
-        self.fleet.alive &= ~killed
+    def report_scan(self, vehicle: int, cell: int, reading: bool, run: int = 0) -> None:
+        """One vehicle's reading of one cell."""
+        self.report_scans(np.array([run]), np.array([vehicle]), np.array([cell]),
+                          np.array([reading]))
+
+    def assume_scanned(self, cells: np.ndarray, run: int = 0) -> None:
+        """Certainty grows in ``cells`` (one after another) with no reading: what an
+        open-loop plan expects of the cells its vehicles will scan."""
+        chi = self.maps.certainty
+        for c in np.asarray(cells).reshape(-1):
+            chi[run, c] = certainty_update(chi[run, c])
+
+    def report_loss(self, lost: np.ndarray) -> None:
+        """UAVs lost, ``(R, N)`` bool: destroyed, or no longer heard from."""
+        self.fleet.alive &= ~np.asarray(lost, bool)
+
+    def end_step(self) -> None:
+        """Time moves on: t + 1."""
         self.t += 1
+
+    # -- a team on its own clocks (free-running) ---------------------------------------------
+    def decide_one(self, vehicle: int, step: int, keys: np.ndarray, run: int = 0) -> int:
+        """The state after vehicle ``vehicle``'s committed one, decided now from the maps as
+        they are, at its own step (tie keys ``(3,)``)."""
+        d = decide(self.grid, self.params, self.maps, self.fleet.committed, self.fleet.alive,
+                   step, np.asarray(keys)[None, None], who=np.array([vehicle]))
+        return int(d[0, 0])
+
+    def advance_one(self, vehicle: int, next_state: int | None, run: int = 0) -> None:
+        """The vehicle entered its committed state and commits ``next_state`` (None: its
+        search is over, it stays)."""
+        f = self.fleet
+        f.current[run, vehicle] = f.committed[run, vehicle]
+        if next_state is not None:
+            f.committed[run, vehicle] = next_state
+
+    def reach(self, t: int) -> None:
+        """Every live vehicle has completed step ``t``."""
+        self.t = max(self.t, t)
+
+    # -- reading ---------------------------------------------------------------------------
+    @property
+    def alive(self) -> np.ndarray:
+        """``(R, N)`` bool, a copy."""
+        return self.fleet.alive.copy()
+
+    def cells(self) -> np.ndarray:
+        """``(R, N)`` the cell each vehicle is in."""
+        return self.grid.cell_of[self.fleet.current]
+
+    def committed_state(self, vehicle: int, run: int = 0) -> int:
+        return int(self.fleet.committed[run, vehicle])
 
     def metrics(self, is_target: np.ndarray) -> dict[str, np.ndarray]:
         """found, true, false, uncertainty, alive per run, against the ground truth."""

@@ -1,0 +1,269 @@
+"""The search loop over MAVLink: scans and losses in, waypoints out, every step.
+
+:class:`SearchController` turns what the link hears into the session's events (a scan
+reported, a vehicle lost) and the session's decisions into DO_REPOSITION waypoints. Two
+schedulers drive it:
+
+- **strict** (lockstep worlds: deterministic, equal to the direct run). The planner
+  decides u(t+1) from the maps at time t, which include the deaths of step t. A death is
+  known for sure only once the vehicle fails to report its scan of step t + 1 (a
+  shot-down vehicle sends its last scan, then falls silent). So the controller decides
+  u(t+1) when every vehicle alive at t has either reported its scan of step t + 1 or been
+  declared lost; the world holds its clock meanwhile.
+- **free-running**: every vehicle goes at its own pace (a diagonal cell is longer than a
+  straight one). Each one is sent its next waypoint the moment it reports its current
+  scan, and its following decision is made right away from the maps as they are, so
+  nobody waits for the slowest; a decision not ready when its vehicle arrived is counted
+  ``late``.
+
+Who is lost is the link's liveness policy's to say (:mod:`mission_ctrl.link.liveness`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from coopsearch_dialect import Scan
+
+from ..geo import GeoGrid
+from ..link import GroundLink, action, telemetry
+from ..link.liveness import LivenessPolicy, Loss
+from ..search.session import SearchSession
+from .team import ControlConfig
+
+
+@dataclass
+class StepReport:
+    t: int
+    alive: int
+    late: int
+    lost: list[int] = field(default_factory=list)
+
+
+OnStep = Callable[[int, SearchSession, StepReport], None]
+
+
+class SearchController:
+    """The search loop for a team flying one :class:`SearchSession` (R = 1).
+
+    Vehicle ``i`` of the session is system ``sysids[i]``; ``keys`` are the planner's
+    tie-break keys ``(T_f, N, 3)``.
+    """
+
+    def __init__(self, link: GroundLink, geo: GeoGrid, session: SearchSession,
+                 sysids: Sequence[int], keys: np.ndarray, T_f: int,
+                 cfg: ControlConfig | None = None) -> None:
+        assert session.R == 1 and len(sysids) == session.N
+        self.link, self.geo, self.session = link, geo, session
+        self.sysids, self.keys, self.T_f = list(sysids), keys, T_f
+        self.cfg = cfg or ControlConfig()
+        self.liveness = LivenessPolicy(link.liveness.heartbeat_timeout, self.cfg.step_timeout)
+        self.index = {s: i for i, s in enumerate(self.sysids)}
+        self.scans: dict[tuple[int, int], Scan] = {}  # (step, vehicle index) -> scan
+        self.late = 0
+        self.losses: dict[int, Loss | str] = {}
+        self.ignored_scans = 0
+        self._centres: dict[tuple[int, int], tuple[float, float]] = {}  # cell -> lat, lon
+
+    @property
+    def lost_reasons(self) -> dict[int, str]:
+        """Vehicle index -> why it left the search, in words."""
+        return {i: str(loss) for i, loss in self.losses.items()}
+
+    # -- events into the session ---------------------------------------------------------
+    def _lose(self, lost: Sequence[int], why: Callable[[int], Loss | str]) -> None:
+        mask = np.zeros((1, self.session.N), dtype=bool)
+        for i in lost:
+            mask[0, i] = True
+            self.losses[i] = why(i)
+        self.session.report_loss(mask)
+
+    def _link_loss(self, i: int) -> Loss | str:
+        return self.link.vehicles[self.sysids[i]].loss or "lost"
+
+    def _report(self, i: int, scan: Scan) -> None:
+        self.session.report_scan(i, scan.cell_y * self.session.grid.Lx + scan.cell_x,
+                                 bool(scan.detection))
+
+    # -- waypoints out -------------------------------------------------------------------
+    def _centre(self, state: int) -> tuple[float, float]:
+        """Latitude, longitude of the centre of a state's cell (the geodesy once per cell)."""
+        x, y, _ = self.session.grid.decode(state)
+        c = self._centres.get((x, y))
+        if c is None:
+            lat, lon = self.geo.cell_center(x, y)
+            c = self._centres[x, y] = (float(lat), float(lon))
+        return c
+
+    def _send_state(self, i: int, state: int) -> None:
+        lat, lon = self._centre(state)
+        # a waypoint must get through: retry until acknowledged or the vehicle is lost
+        self.link.start(action.reposition(self.sysids[i], lat, lon, self.geo.altitude,
+                                          timeout=self.cfg.command_timeout, retries=10_000))
+
+    def begin(self) -> None:
+        """Send every vehicle its committed first move u(0)."""
+        for i in range(self.session.N):
+            self._send_state(i, self.session.committed_state(i))
+
+    def _slow_telemetry(self) -> None:
+        """Positions mattered only to get started: slow them for the search."""
+        rates = {m: hz * self.cfg.stream_scale for m, hz in telemetry.SEARCH_STREAMS.items()}
+        self.link.run([tx for s in self.sysids for tx in telemetry.request_streams(
+            s, rates, timeout=self.cfg.command_timeout, retries=self.cfg.command_retries)], 20.0)
+
+    # -- the loop --------------------------------------------------------------------------
+    def run(self, on_step: OnStep | None = None) -> None:
+        """Fly T_f steps; ``on_step(t, session, report)`` after the deaths of step t are known."""
+        if self.cfg.slow_search_telemetry:
+            self._slow_telemetry()
+        if on_step:
+            on_step(0, self.session, StepReport(0, int(self.session.alive.sum()), 0))
+        if self.cfg.strict:
+            StrictScheduler(self).run(on_step)
+        else:
+            FreeScheduler(self).run(on_step)
+
+
+class StrictScheduler:
+    """Lockstep: one step of the whole team at a time, deaths known before deciding."""
+
+    def __init__(self, ctl: SearchController) -> None:
+        self.ctl = ctl
+
+    def _collect(self) -> None:
+        ctl = self.ctl
+        for scan in ctl.link.take_scans():
+            i = ctl.index.get(scan.system)
+            if i is None:
+                ctl.ignored_scans += 1
+                continue
+            ctl.scans[(scan.step, i)] = scan
+
+    def _wait_step(self, step: int) -> list[int]:
+        """Pump until every live vehicle reported scan ``step`` or is lost; the lost."""
+        ctl = self.ctl
+        start = ctl.link.clock()
+        while True:
+            self._collect()
+            alive = ctl.session.alive[0]
+            missing = [i for i in np.flatnonzero(alive) if (step, i) not in ctl.scans]
+            lost = [i for i in missing if not ctl.link.vehicles[ctl.sysids[i]].alive]
+            if len(lost) == len(missing):
+                ctl._lose(lost, ctl._link_loss)
+                return lost
+            stalled = ctl.liveness.no_progress(start, ctl.link.clock(), f"no scan of step {step}")
+            if stalled is not None:
+                ctl._lose(lost, ctl._link_loss)
+                ctl._lose([i for i in missing if i not in lost], lambda i: stalled)
+                return missing
+            ctl.link.pump(0.005)
+
+    def _apply_scans(self, step: int) -> None:
+        ctl = self.ctl
+        for i in np.flatnonzero(ctl.session.alive[0]):
+            scan = ctl.scans.pop((step, i), None)
+            if scan is not None:
+                ctl._report(i, scan)
+
+    def _report_step(self, t: int, lost: list[int], on_step: OnStep | None) -> None:
+        ctl = self.ctl
+        if on_step:
+            on_step(t, ctl.session, StepReport(t, int(ctl.session.alive.sum()), ctl.late,
+                                               [ctl.sysids[i] for i in lost]))
+
+    def run(self, on_step: OnStep | None) -> None:
+        ctl, ses = self.ctl, self.ctl.session
+        ctl.begin()
+        for t in range(ctl.T_f):
+            lost = self._wait_step(t + 1)  # deaths of step t: no scan of step t + 1
+            if t > 0:
+                self._report_step(t, lost, on_step)
+            decided = ses.decide(ctl.keys[t])
+            for i in np.flatnonzero(ses.alive[0]):
+                ctl._send_state(i, int(decided[0, i]))
+            ses.advance()
+            self._apply_scans(t + 1)
+            ses.end_step()
+        # deaths of the last step: a survivor reports one more scan (the world stops
+        # shooting after T_f), a shot-down vehicle does not
+        self._report_step(ctl.T_f, self._wait_step(ctl.T_f + 1), on_step)
+
+
+class FreeScheduler:
+    """Free-running: every vehicle on its own clock.
+
+    Each vehicle is sent its next waypoint the moment it reports the scan of its current
+    one, and its decision after that is made at once, from the maps as they are then: the
+    team never waits for its slowest member. A decision that was not ready when its
+    vehicle arrived is counted late."""
+
+    def __init__(self, ctl: SearchController) -> None:
+        self.ctl = ctl
+        N = ctl.session.N
+        self.step = [0] * N  # last scan applied, per vehicle
+        self.ready: dict[int, tuple[int, float]] = {}  # vehicle -> (state after next, when)
+        self.progress_at = [ctl.link.clock()] * N  # when each vehicle last reported a scan
+        self.rows_done = 0
+
+    def _decide_for(self, i: int) -> None:
+        ctl = self.ctl
+        k = self.step[i]
+        nxt = ctl.session.decide_one(i, k, ctl.keys[min(k, ctl.T_f - 1)][i])
+        self.ready[i] = (nxt, ctl.link.clock())
+
+    def _on_scan(self, scan: Scan, arrived: float) -> None:
+        ctl = self.ctl
+        i = ctl.index.get(scan.system)
+        if i is None or not ctl.session.alive[0, i] or scan.step != self.step[i] + 1:
+            ctl.ignored_scans += 1
+            return
+        self.step[i] = scan.step
+        self.progress_at[i] = arrived
+        if self.step[i] >= ctl.T_f:  # over its last cell: the search is over for it
+            ctl.session.advance_one(i, None)
+            ctl._report(i, scan)
+            return
+        nxt, when = self.ready.pop(i)
+        if when > arrived:
+            ctl.late += 1
+        ctl.session.advance_one(i, nxt)  # over its committed cell: it moves on at once
+        ctl._report(i, scan)
+        ctl._send_state(i, nxt)
+        self._decide_for(i)
+
+    def _check_liveness(self) -> None:
+        ctl = self.ctl
+        now = ctl.link.clock()
+        for i in np.flatnonzero(ctl.session.alive[0]):
+            if not ctl.link.vehicles[ctl.sysids[i]].alive:
+                ctl._lose([i], ctl._link_loss)
+            elif self.step[i] < ctl.T_f:  # heard, but perhaps no longer searching
+                stalled = ctl.liveness.no_progress(self.progress_at[i], now,
+                                                   f"no scan after step {self.step[i]}")
+                if stalled is not None:
+                    ctl._lose([i], lambda _: stalled)
+
+    def run(self, on_step: OnStep | None) -> None:
+        ctl, ses = self.ctl, self.ctl.session
+        for i in range(ses.N):
+            self._decide_for(i)
+        ctl.begin()
+        while True:
+            arrived = ctl.link.clock()
+            ctl.link.pump(0.005)
+            for scan in ctl.link.take_scans():
+                self._on_scan(scan, arrived)
+            self._check_liveness()
+            live = np.flatnonzero(ses.alive[0])
+            level = min((self.step[i] for i in live), default=ctl.T_f)
+            while self.rows_done < level:
+                self.rows_done += 1
+                ses.reach(self.rows_done)
+                if on_step:
+                    on_step(self.rows_done, ses, StepReport(self.rows_done, len(live), ctl.late))
+            if level >= ctl.T_f:
+                return

@@ -1,0 +1,60 @@
+"""Who is lost, and why: the one liveness policy of the ground side.
+
+A vehicle is lost when it says so (a HEARTBEAT in MAV_STATE_FLIGHT_TERMINATION: a
+shot-down vehicle's last word), when it has been silent for longer than the heartbeat
+timeout (MAVSDK also uses 3 s), or, for the search, when it is heard but makes no
+progress (no scan of its next cell within the progress timeout). A silent vehicle that is
+heard again is back; a terminated one or one that stopped searching is not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+HEARTBEAT_TIMEOUT = 3.0  # s of silence after which a vehicle is lost
+PROGRESS_TIMEOUT = 60.0  # s without the next scan after which a vehicle leaves the search
+
+
+class LossReason(Enum):
+    TERMINATED = "flight termination"
+    SILENT = "silent"
+    NO_PROGRESS = "no progress"
+
+
+@dataclass(frozen=True)
+class Loss:
+    """A vehicle's loss: why, when (link clock), and the words a user reads."""
+
+    reason: LossReason
+    at: float
+    detail: str
+
+    def __str__(self) -> str:
+        return self.detail
+
+
+@dataclass(frozen=True)
+class LivenessPolicy:
+    heartbeat_timeout: float = HEARTBEAT_TIMEOUT
+    progress_timeout: float = PROGRESS_TIMEOUT
+
+    def terminated(self, now: float) -> Loss:
+        return Loss(LossReason.TERMINATED, now, "flight termination")
+
+    def silence(self, last_seen: float, now: float) -> Loss | None:
+        """The loss of a vehicle last heard at ``last_seen``, if it has been too long."""
+        if now - last_seen > self.heartbeat_timeout:
+            return Loss(LossReason.SILENT, now, f"silent for {self.heartbeat_timeout:g} s")
+        return None
+
+    def recovers(self, loss: Loss) -> bool:
+        """Whether hearing from a lost vehicle brings it back (only after a silence)."""
+        return loss.reason is LossReason.SILENT
+
+    def no_progress(self, since: float, now: float, what: str) -> Loss | None:
+        """The loss of a vehicle whose last progress was at ``since``, if too long ago;
+        ``what`` names the progress awaited (``no scan of step 7``)."""
+        if now - since > self.progress_timeout:
+            return Loss(LossReason.NO_PROGRESS, now, f"{what} within {self.progress_timeout:g} s")
+        return None
