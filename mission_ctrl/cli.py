@@ -91,15 +91,16 @@ def cmd_upload(args: argparse.Namespace) -> int:
 
 
 def cmd_download(args: argparse.Namespace) -> int:
-    from .plans import write_plan, write_waypoints
+    from .plans import PlanFormatError, format_for_path, write_mission_file
     from .plans.transfer import download
 
-    suffix = args.out.suffix.lower()
-    if suffix not in (".plan", ".waypoints", ".txt"):
-        raise CliError(f"--out {args.out}: expected a .plan or .waypoints file")
+    try:
+        format_for_path(args.out, mission=True)  # refuse a file name before connecting
+    except PlanFormatError as e:
+        raise CliError(f"--out {e}") from None
     with _vehicle_link(args) as link:
         plan = download(link, args.sysid)
-    (write_plan if suffix == ".plan" else write_waypoints)(plan, args.out)
+    write_mission_file(plan, args.out)
     print(f"vehicle {args.sysid}: {len(plan.items)} items written to {args.out}")
     return 0
 

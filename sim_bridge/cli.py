@@ -25,7 +25,11 @@ from typing import Sequence
 
 import numpy as np
 
+from fake_autopilot.flavours import flavour_names
 from mission_ctrl.cli import CliError, add_ground_commands, nonnegative, positive, probability, run_command
+
+from mission_ctrl.link.flavours import cli_names
+from mission_ctrl.plans.formats import format_names
 
 from . import scenario as sc
 
@@ -129,9 +133,9 @@ def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
                    help="packet loss each way injected in the built-in vehicles")
     g.add_argument("--latency-ms", type=nonnegative, default=0.0, metavar="MS",
                    help="latency injected in the built-in vehicles")
-    g.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+    g.add_argument("--autopilot", choices=sorted(flavour_names()), default="ardupilot",
                    help="flavour of the built-in vehicles")
-    g.add_argument("--vehicle", choices=("copter",), default="copter",
+    g.add_argument("--vehicle", choices=("copter",), default="copter",  # the search flies copters
                    help="kind of the built-in vehicles")
     g.add_argument("--gcs", metavar="ENDPOINT",
                    help="also show the team to a ground station, e.g. udpout:127.0.0.1:14550 "
@@ -350,9 +354,9 @@ def _add_plan(sub) -> None:
     p.add_argument("--seed", type=int, help="seed of the threats' placement (and tie-breaks)")
     p.add_argument("--steps", type=int, help="mission length T_f in steps")
     p.add_argument("--strategy", default="cooperative")
-    p.add_argument("--format", default="plan,waypoints,geojson",
-                   help="comma-separated: plan, waypoints, geojson (default: all)")
-    p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+    p.add_argument("--format", default=",".join(format_names()),
+                   help=f"comma-separated: {', '.join(format_names())} (default: all)")
+    p.add_argument("--autopilot", choices=cli_names(), default="ardupilot",
                    help="firmware the .plan files are written for")
     p.add_argument("--out", type=Path, required=True)
     p.set_defaults(func=cmd_plan)

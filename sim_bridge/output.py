@@ -16,6 +16,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from mission_ctrl.link.flavours import flavour_named
+from mission_ctrl.plans.formats import format_names, mission_formats
 from mission_ctrl.search.grid import Grid
 from mission_ctrl.search.maps import attack_region
 
@@ -172,7 +174,7 @@ def fmt_progress(t: int, T_f: int, m: dict[str, Any], extra: str = "") -> str:
 
 
 
-FORMATS = ("plan", "waypoints", "geojson")
+FORMATS = format_names()  # the mission file registry's: plan, waypoints, geojson
 
 
 def write_flown_paths(
@@ -187,14 +189,11 @@ def write_flown_paths(
     """Each vehicle's flown path as a QGroundControl ``.plan`` and a ``QGC WPL 110``
     ``.waypoints`` mission (takeoff, the cells flown, RTL; fence: search area and threat
     regions), plus ``search.geojson`` with area, threat regions, confirmed cells and paths."""
-    from pymavlink import mavutil
-
-    from mission_ctrl.plans import grid_search_plan, search_features, write_geojson, write_plan, write_waypoints
+    from mission_ctrl.plans import grid_search_plan, search_features, write_geojson
     from mission_ctrl.plans.geometry import search_area_fence, threat_fences
 
-    mav = mavutil.mavlink
     geo = scenario.geo()
-    firmware = mav.MAV_AUTOPILOT_PX4 if autopilot == "px4" else mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+    firmware = flavour_named(autopilot).firmware
     threats = [int(c) for c in threats]
     written = []
     # every vehicle's plan has the same fence: its polygons are computed once
@@ -204,10 +203,9 @@ def write_flown_paths(
         plan = grid_search_plan(geo, [int(c) for c in cells], threats=threats, phi=w.phi,
                                 metric=w.attack_metric, firmware_type=firmware,
                                 fence=False, polygons=list(fence))
-        if "plan" in formats:
-            written.append(write_plan(plan, Path(out) / f"vehicle-{i + 1}.plan"))
-        if "waypoints" in formats:
-            written.append(write_waypoints(plan, Path(out) / f"vehicle-{i + 1}.waypoints"))
+        for fmt in mission_formats():
+            if fmt.name in formats:
+                written.append(fmt.write(plan, Path(out) / f"vehicle-{i + 1}{fmt.suffix}"))
     if "geojson" not in formats:
         return written
     features = search_features(

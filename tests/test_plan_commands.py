@@ -118,3 +118,30 @@ def test_open_loop_expectations_match_a_monte_carlo_of_the_threats():
     assert abs(cov.mean() - plan.expected_coverage) < 4 * se_c + 1e-9
     assert abs(unc.mean() - plan.expected_uncertainty) < 4 * se_u + 1e-12
     assert plan.expected_uncertainty < 1.0 and plan.expected_coverage > 50
+
+
+@pytest.mark.parametrize("vehicle", ["ardupilot"], indirect=True)
+def test_the_ground_command_alone_downloads_into_every_mission_suffix(tmp_path, vehicle):
+    """coopsearch-ground (no simulator) writes each suffix the format registry reads."""
+    port, sysid = vehicle
+    r = cli("plan", "--seed", "2", "--set", "T_f=12", "--out", str(tmp_path / "p"))
+    assert r.returncode == 0, r.stderr
+    src = tmp_path / "p" / "vehicle-1.plan"
+    ground = [sys.executable, "-m", "mission_ctrl.cli"]
+    r = subprocess.run([*ground, "upload", "--connect", f"udpin:127.0.0.1:{port}", "--sysid",
+                        str(sysid), str(src)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "read back the same" in r.stdout, r.stdout + r.stderr
+    for suffix in (".mission", ".txt", ".waypoints"):
+        back = tmp_path / f"back{suffix}"
+        r = subprocess.run([*ground, "download", "--connect", f"udpin:127.0.0.1:{port}",
+                            "--sysid", str(sysid), "--out", str(back)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        assert len(read_waypoints(back).items) == 12 + 3
+
+
+def test_download_refuses_a_file_that_holds_no_mission_before_connecting(tmp_path):
+    for name, words in (("x.geojson", "holds no mission"), ("x.kml", "unknown suffix")):
+        r = cli("download", "--connect", f"udpin:127.0.0.1:{free_port()}", "--sysid", "9",
+                "--timeout", "30", "--out", str(tmp_path / name), timeout=20)
+        assert r.returncode == 2 and words in r.stderr and name in r.stderr
