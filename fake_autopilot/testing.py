@@ -93,6 +93,15 @@ class Ground:
         return self.wait("COMMAND_ACK", lambda m: m.command == command and m.get_srcSystem() == sysid,
                          timeout=timeout)
 
+    def command_int(self, sysid: int, command: int, *params: float, frame: int = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    comp: int = 1, timeout: float = 3.0) -> Any:
+        """COMMAND_INT: params 1-4, x, y (int, e.g. degE7), z; returns the COMMAND_ACK (or None)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.drain()
+        self.mav.command_int_send(sysid, comp, frame, command, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6])
+        return self.wait("COMMAND_ACK", lambda m: m.command == command and m.get_srcSystem() == sysid,
+                         timeout=timeout)
+
     def close(self) -> None:
         self.conn.close()
 

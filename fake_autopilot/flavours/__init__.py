@@ -11,10 +11,11 @@ that depend on the airframe are keyed by the vehicle model's name (``copter``,
 module with a registered :class:`Flavour` subclass, imported here.
 """
 
-from .ardupilot import ARDUCOPTER_MODES, ARDUPILOT_STREAM_GROUPS, ARDUPLANE_MODES, ArduPilot
 from .base import (AUTO, FLAVOURS, GUIDED, HOLD, INT_TYPES, LAND, MANUAL_BEHAVIOURS, RTL, STRAIGHT, TAKEOFF,
                    Flavour, ModeDef, ParamDef, Role, flavour_names, get_flavour, register_flavour)
-from .px4 import PX4_AUTO_SUB, PX4_MAIN, Px4
+# registration order is the order of the command line's choices: px4 (the default) first
+from .px4 import PX4_AUTO_SUB, PX4_MAIN, Px4  # isort: skip
+from .ardupilot import ARDUCOPTER_MODES, ARDUPILOT_STREAM_GROUPS, ARDUPLANE_MODES, ArduPilot  # isort: skip
 
 __all__ = ["AUTO", "FLAVOURS", "GUIDED", "HOLD", "INT_TYPES", "LAND", "MANUAL_BEHAVIOURS", "RTL", "STRAIGHT",
            "TAKEOFF", "Flavour", "ModeDef", "ParamDef", "Role", "flavour_names", "get_flavour",

@@ -7,14 +7,20 @@ import math
 import pytest
 
 from coopsearch_dialect import mavlink as mav
+from fake_autopilot.services.command import COMMANDS
 from fake_autopilot.testing import NAN, fly_up
 
 C = mav
 
 
-def test_unknown_command_is_unsupported(ground, make_vehicle):
+@pytest.mark.parametrize("as_int", [False, True], ids=["COMMAND_LONG", "COMMAND_INT"])
+def test_a_command_without_a_handler_is_unsupported_and_counted(ground, make_vehicle, as_int):
     v = make_vehicle()
-    assert ground.command(v.sysid, 31999).result == C.MAV_RESULT_UNSUPPORTED
+    send = ground.command_int if as_int else ground.command
+    for n, cmd in enumerate((C.MAV_CMD_DO_SET_SERVO, 31999), start=1):  # a known MAV_CMD, then a made-up one
+        assert cmd not in COMMANDS
+        assert send(v.sysid, cmd).result == C.MAV_RESULT_UNSUPPORTED
+        assert v.stats["cmd_unsupported"] == n
 
 
 def test_arm_and_disarm_on_the_ground(ground, make_vehicle):
