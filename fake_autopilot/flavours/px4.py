@@ -10,6 +10,7 @@ from coopsearch_dialect import mavlink as mav
 from .base import _I32, AUTO, GUIDED, HOLD, LAND, RTL, STRAIGHT, TAKEOFF, Flavour, ModeDef, ParamDef, Role, \
     _version, register_flavour
 
+
 def _px4_mode(main: int, sub: int = 0) -> int:
     return (main << 16) | (sub << 24)
 

@@ -38,10 +38,6 @@ class Cmd:
         return default if not math.isfinite(v) else v
 
 
-def _finite(x: float) -> bool:
-    return x is not None and math.isfinite(x)
-
-
 Handler = Callable[["CommandService", Cmd], int]
 
 # MAV_CMD -> handler, filled by @handles below: adding a command is one decorated method
@@ -278,19 +274,6 @@ class CommandService(Service):
         self.v.after_ack.append(lambda: self.send(msg))
         return R.MAV_RESULT_ACCEPTED
 
-    @handles(mav.MAV_CMD_DO_SET_HOME)
-    def set_home(self, c: Cmd) -> int:
-        v = self.v
-        if c.param(1) == 1.0:
-            lat, lon = v.latlon()
-            v.set_home(lat, lon, v.geo.alt0 + v.state.up)
-            return R.MAV_RESULT_ACCEPTED
-        lat, lon, alt = c.param(5), c.param(6), c.param(7)
-        if lat is None or lon is None or alt is None or not (-90 <= lat <= 90 and -180 <= lon <= 180):
-            return R.MAV_RESULT_DENIED
-        v.set_home(lat, lon, alt)
-        return R.MAV_RESULT_ACCEPTED
-
     @handles(mav.MAV_CMD_SET_MESSAGE_INTERVAL)
     def set_message_interval(self, c: Cmd) -> int:
         return self.v.telemetry.set_message_interval(c.p[0], c.p[1])
@@ -306,3 +289,16 @@ class CommandService(Service):
     @handles(mav.MAV_CMD_GET_HOME_POSITION)
     def get_home_position(self, c: Cmd) -> int:
         return self.v.telemetry.request_message(mav.MAVLINK_MSG_ID_HOME_POSITION)
+
+    @handles(mav.MAV_CMD_DO_SET_HOME)
+    def set_home(self, c: Cmd) -> int:
+        v = self.v
+        if c.param(1) == 1.0:
+            lat, lon = v.latlon()
+            v.set_home(lat, lon, v.geo.alt0 + v.state.up)
+            return R.MAV_RESULT_ACCEPTED
+        lat, lon, alt = c.param(5), c.param(6), c.param(7)
+        if lat is None or lon is None or alt is None or not (-90 <= lat <= 90 and -180 <= lon <= 180):
+            return R.MAV_RESULT_DENIED
+        v.set_home(lat, lon, alt)
+        return R.MAV_RESULT_ACCEPTED
