@@ -138,8 +138,9 @@ class FakeTeamLink:
     GroundLink.pump does."""
 
     def __init__(self, geo: GeoGrid, vehicles: list[FakeVehicle], clock: FakeClock | None = None,
-                 heartbeat_timeout: float = 3.0) -> None:
+                 heartbeat_timeout: float = 3.0, targets=()) -> None:
         self.geo = geo
+        self.targets = set(targets)  # cells whose scans detect
         self.clock = clock or FakeClock()
         self.liveness = LivenessPolicy(heartbeat_timeout=heartbeat_timeout)
         self.team = {v.sysid: v for v in vehicles}
@@ -147,6 +148,7 @@ class FakeTeamLink:
         self.started: list[Any] = []
         self.waypoints: list[Waypoint] = []
         self.new_scans: list[Scan] = []
+        self.delivered: list[tuple[float, Scan]] = []  # (clock, scan) of every scan taken
         self.extra: list[Scan] = []  # delivered as they are by the next pump
         self.pumps = 0
         self.on_pump: Callable[[FakeTeamLink], None] | None = None
@@ -175,7 +177,8 @@ class FakeTeamLink:
             fv.waypoints.append(wp)
             self.waypoints.append(wp)
             if fv.scans_until is None or wp.n <= fv.scans_until:
-                fv.due.append((self.clock() + fv.travel, self.scan(tx.sysid, wp.n, wp.cell)))
+                scan = self.scan(tx.sysid, wp.n, wp.cell, int(wp.cell in self.targets))
+                fv.due.append((self.clock() + fv.travel, scan))
         tx.link = self
         tx.finish(mavlink.MAV_RESULT_ACCEPTED)
         return tx
@@ -206,6 +209,7 @@ class FakeTeamLink:
 
     def take_scans(self) -> list[Scan]:
         out, self.new_scans = self.new_scans, []
+        self.delivered += [(self.clock(), s) for s in out]
         return out
 
     def waypoints_of(self, sysid: int) -> list[Waypoint]:
