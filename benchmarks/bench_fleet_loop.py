@@ -38,6 +38,7 @@ from pathlib import Path
 
 from sim_bridge.scenario import apply_sets, preset
 from mission_ctrl.search.grid import make_grid
+from mission_ctrl.search.reach import reach_for
 from sim_bridge.closed_loop import LoopOptions, run_mavlink
 from sim_bridge.single_run import run_direct
 
@@ -206,7 +207,7 @@ def main() -> int:
           f"{s.search.T_f} steps, seed {args.seed}, cooperative (T = {s.search.T})")
 
     t0 = time.perf_counter()
-    make_grid(s.search.Lx, s.search.Ly).reach()
+    reach_for(s.search.Lx, s.search.Ly)
     tables = time.perf_counter() - t0
     print(f"planner tables for {s.search.Lx}x{s.search.Ly} (once per grid size, shared): {tables:.2f} s")
 

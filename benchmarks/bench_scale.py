@@ -57,13 +57,14 @@ def measure_grid(
 ) -> dict:
     """All team sizes on one grid, in this process."""
     from mission_ctrl.search.grid import make_grid
+    from mission_ctrl.search.reach import reach_for
     from mission_ctrl.search.planner import decide
     from mission_ctrl.search.reference import reference_values, steps_to_cells
     from sim_bridge.direct import DirectRun
 
     t0 = time.perf_counter()
     grid = make_grid(L, L)
-    reach = grid.reach()
+    reach = reach_for(grid.Lx, grid.Ly)
     build = time.perf_counter() - t0
     t1 = time.perf_counter()
     steps_to_cells(grid, grid.state(L // 2, L // 2, 0))

@@ -98,6 +98,40 @@ class _Flight:
         return summary
 
 
+def _control_config(source, opts: LoopOptions) -> ControlConfig:
+    """The ground's timeouts and rates for this vehicle source."""
+    return ControlConfig(strict=source.strict, step_timeout=opts.step_timeout,
+                         stream_scale=source.stream_scale,
+                         slow_search_telemetry=source.slow_search_telemetry,
+                         command_timeout=source.retry_s)
+
+
+def _summary_extra(source, link: GroundLink, ctl: SearchController, opts: LoopOptions,
+                   strategy: str, seed: int, steps: int, elapsed: float,
+                   error: str | None) -> dict[str, Any]:
+    """What summary.json says of the loop itself: clock, link, faults, the world."""
+    c, world = link.counters, source.summary()
+    return {
+        "transport": "mavlink", "clock": source.clock_name, "strategy": strategy,
+        "seed": seed, "steps": steps, "elapsed_s": elapsed,
+        "error": error or source.error, "late_decisions": ctl.late,
+        "effective_speedup": world["effective_speedup"],
+        "link": {"received": c.received, "bad_data": c.bad_data,
+                 "unknown_system": c.unknown_system, "sent": c.sent},
+        "faults": {"loss": opts.loss, "latency_ms": opts.latency_ms},
+        "world": world["world"],
+    }
+
+
+def _ground_link(sysids: list[int], opts: LoopOptions) -> tuple[GroundLink, list[int]]:
+    """The ground's link, one loopback port per vehicle (told to ``opts.on_ports``)."""
+    link = GroundLink(["udpin:127.0.0.1:0" for _ in sysids], team=sysids, forward=opts.gcs)
+    ports = [ep.local_port for ep in link.transport.endpoints]
+    if opts.on_ports:
+        opts.on_ports(ports)
+    return link, ports
+
+
 def _vehicle_source(s: Scenario, sim: SimWorld, seed: int, opts: LoopOptions):
     if opts.connect:
         return ExternalVehicles(opts.connect, s, sim, opts)
@@ -129,16 +163,9 @@ def run_mavlink(
     except LinkError:
         writer.close()
         raise
-    link = GroundLink(["udpin:127.0.0.1:0" for _ in source.sysids], team=source.sysids,
-                      forward=opts.gcs)
-    ports = [ep.local_port for ep in link.transport.endpoints]
-    if opts.on_ports:
-        opts.on_ports(ports)
+    link, ports = _ground_link(source.sysids, opts)
     flight = _Flight(s, strategy, seed, sim, source.sysids, writer)
-    cfg = ControlConfig(strict=source.strict, step_timeout=opts.step_timeout,
-                        stream_scale=source.stream_scale,
-                        slow_search_telemetry=source.slow_search_telemetry,
-                        command_timeout=source.retry_s)
+    cfg = _control_config(source, opts)
     ctl = SearchController(link, s.geo(), flight.session, source.sysids, flight.keys,
                            s.search.T_f, cfg)
 
@@ -167,16 +194,7 @@ def run_mavlink(
         source.stop()
         link.close()
         writer.close()
-        c, world = link.counters, source.summary()
-        extra = {
-            "transport": "mavlink", "clock": source.clock_name, "strategy": strategy,
-            "seed": seed, "steps": s.search.T_f, "elapsed_s": time.perf_counter() - t0,
-            "error": error or source.error, "late_decisions": ctl.late,
-            "effective_speedup": world["effective_speedup"],
-            "link": {"received": c.received, "bad_data": c.bad_data,
-                     "unknown_system": c.unknown_system, "sent": c.sent},
-            "faults": {"loss": opts.loss, "latency_ms": opts.latency_ms},
-            "world": world["world"],
-        }
+        extra = _summary_extra(source, link, ctl, opts, strategy, seed, s.search.T_f,
+                               time.perf_counter() - t0, error)
         summary = flight.finish(ctl, extra, opts.autopilot)
     return summary

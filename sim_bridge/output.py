@@ -109,14 +109,7 @@ def plot_map(
     im = ax.imshow(P.reshape(Ly, Lx), origin="lower", cmap="viridis", vmin=0, vmax=1,
                    extent=(-0.5, Lx - 0.5, -0.5, Ly - 0.5))
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="target probability p at the end")
-    for j, c in enumerate(threats):
-        ty, tx = divmod(int(c), Lx)
-        region = attack_region(Lx, Ly, tx, ty, scenario.world.phi, scenario.world.attack_metric)
-        for (x0, y0), (x1, y1) in _outline(region.reshape(Ly, Lx)):
-            ax.plot([x0, x1], [y0, y1], color="red", lw=1.6, ls="--",
-                    label="attack region" if j == 0 else None)
-        ax.plot(tx, ty, marker="^", color="red", markersize=10, markeredgecolor="k",
-                ls="none", label="threat" if j == 0 else None)
+    _plot_threats(ax, Lx, Ly, scenario, threats)
     ty_, tx_ = np.divmod(np.flatnonzero(is_target), Lx)
     ax.plot(tx_, ty_, "o", mfc="none", mec="white", ms=11, label="true target")
     conf = np.flatnonzero(confirmed)
@@ -144,6 +137,18 @@ def plot_map(
               ncol=5, fontsize=8, frameon=False)
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _plot_threats(ax, Lx: int, Ly: int, scenario: Scenario, threats: Sequence[int]) -> None:
+    """Each threat and the outline of its attack region."""
+    for j, c in enumerate(threats):
+        ty, tx = divmod(int(c), Lx)
+        region = attack_region(Lx, Ly, tx, ty, scenario.world.phi, scenario.world.attack_metric)
+        for (x0, y0), (x1, y1) in _outline(region.reshape(Ly, Lx)):
+            ax.plot([x0, x1], [y0, y1], color="red", lw=1.6, ls="--",
+                    label="attack region" if j == 0 else None)
+        ax.plot(tx, ty, marker="^", color="red", markersize=10, markeredgecolor="k",
+                ls="none", label="threat" if j == 0 else None)
 
 
 def _outline(mask: np.ndarray) -> list[tuple[tuple[float, float], tuple[float, float]]]:

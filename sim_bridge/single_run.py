@@ -38,12 +38,12 @@ def run_direct(
         if progress:
             progress(0, m)
         for t in range(T_f):
-            was = ses.fleet.alive[0].copy()
+            was = ses.alive[0]
             run.step()
             for i in range(N):
                 if was[i]:
-                    cells[i].append(int(grid.cell_of[ses.fleet.current[0, i]]))
-                    if not ses.fleet.alive[0, i]:
+                    cells[i].append(int(ses.cells()[0, i]))
+                    if not ses.alive[0, i]:
                         death[i] = t + 1
             m = run.metrics()
             writer.row(t + 1, m)
@@ -54,28 +54,34 @@ def run_direct(
         raise
     finally:
         writer.close()
-        world = run.worlds[0]
-        summary = {
-            "transport": "direct",
-            "strategy": strategy,
-            "seed": seed,
-            "steps": T_f,
-            "elapsed_s": time.perf_counter() - t0,
-            "error": error,
-            "targets": world.targets.tolist(),
-            "threats": world.threats.tolist(),
-            "vehicles": [
-                {"index": i, "alive": death[i] is None, "lost_at_step": death[i],
-                 "cells": cells[i]}
-                for i in range(N)
-            ],
-        }
-        summary = writer.summary(summary)
-        plot_map(
-            writer.out / "map.png", grid, s, ses.maps.target_probability[0],
-            ses.maps.confirmed[0], run.is_target[0], world.threats, cells,
-            [d is not None for d in death],
-            f"{s.name}, {strategy}, seed {seed}, t = {ses.t}",
-        )
-        write_flown_paths(writer.out, s, cells, ses.maps.confirmed[0], world.threats)
+        summary = _finish(run, writer, strategy, seed, cells, death,
+                          time.perf_counter() - t0, error)
+    return summary
+
+
+def _finish(run: DirectRun, writer: RunWriter, strategy: str, seed: int, cells: list,
+            death: list, elapsed: float, error: str | None) -> dict:
+    """summary.json, map.png and the flown paths of a finished (or stopped) run."""
+    s, ses, world = run.scenario, run.session, run.worlds[0]
+    summary = writer.summary({
+        "transport": "direct",
+        "strategy": strategy,
+        "seed": seed,
+        "steps": s.search.T_f,
+        "elapsed_s": elapsed,
+        "error": error,
+        "targets": world.targets.tolist(),
+        "threats": world.threats.tolist(),
+        "vehicles": [
+            {"index": i, "alive": death[i] is None, "lost_at_step": death[i], "cells": cells[i]}
+            for i in range(s.search.N)
+        ],
+    })
+    plot_map(
+        writer.out / "map.png", run.grid, s, ses.maps.target_probability[0],
+        ses.maps.confirmed[0], run.is_target[0], world.threats, cells,
+        [d is not None for d in death],
+        f"{s.name}, {strategy}, seed {seed}, t = {ses.t}",
+    )
+    write_flown_paths(writer.out, s, cells, ses.maps.confirmed[0], world.threats)
     return summary

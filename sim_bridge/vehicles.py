@@ -13,7 +13,7 @@ for them (through the world contract, :class:`~sim_bridge.world.SimWorld`):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 from fake_autopilot.link import FaultConfig

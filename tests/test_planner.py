@@ -6,6 +6,7 @@ import pytest
 from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.maps import SearchMaps, beta
 from mission_ctrl.search.planner import PlannerParams, choose, decide, decision_values
+from mission_ctrl.search.reach import reach_for
 from mission_ctrl.search.reference import reference_decide, reference_values
 from mission_ctrl.search.rewards import rivaling_force
 
@@ -92,7 +93,7 @@ def test_confirmation_reward_is_zero_below_beta_and_on_confirmed_cells():
 def test_rivaling_force_sums_over_live_others_only():
     g = make_grid(20, 20)
     reach = g.reach_steps()
-    force = g.reach()
+    force = reach_for(g.Lx, g.Ly)
     others = np.array([[g.state(10, 10, 0), g.state(10, 10, 0), g.state(2, 2, 2)]])
     cells = np.full((1, 3, 1), g.cell(10, 12))
     alive = np.array([[True, True, True]])

@@ -134,7 +134,7 @@ def test_planner_on_tiled_reach_makes_the_oracle_decisions(seed, keys):
     # edge, the east and west ones in the corners' reach
     base = {"Lx": 32, "Ly": 28, "N": 8, "targets": 45, "M": 11, "T_f": 30}
     s = from_dict({**base, **keys}, preset("paper"))
-    assert isinstance(make_grid(s.search.Lx, s.search.Ly).reach(), TiledReach)
+    assert isinstance(reach_for(s.search.Lx, s.search.Ly), TiledReach)
     fast = run_batch(s, "cooperative", [0], seed=seed, record_paths=True)
     oracle = run_reference(s, "cooperative", 0, seed=seed)
     np.testing.assert_array_equal(fast.paths, oracle.paths)
@@ -156,7 +156,7 @@ def test_paper_experiment_is_identical_on_tiled_and_dense_reach(monkeypatch):
     monkeypatch.setattr(reach_mod, "DENSE_MAX_ENTRIES", 0)
     reach_mod.reach_for.cache_clear()
     try:
-        assert isinstance(make_grid(20, 20).reach(), TiledReach)
+        assert isinstance(reach_for(20, 20), TiledReach)
         tiled = run_batch(s, "cooperative", range(6), record_paths=True)
     finally:
         reach_mod.reach_for.cache_clear()

@@ -9,10 +9,18 @@ one thread, and tests can drive them with a fake clock.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .ground import GroundLink
+
+class Link(Protocol):
+    """What a transaction needs of the link that runs it (:class:`.ground.GroundLink`)."""
+
+    sysid: int  # the ground's own system id
+    vehicles: dict[int, Any]  # system id -> VehicleState
+
+    def send(self, msg: Any, sysid: int | None = None) -> bool: ...
+
+    def clock(self) -> float: ...
 
 
 class Transaction:
@@ -23,7 +31,7 @@ class Transaction:
         self.done = False
         self.error: str | None = None
         self.result: Any = None
-        self.link: GroundLink | None = None
+        self.link: Link | None = None
 
     @property
     def key(self) -> tuple | None:
@@ -38,7 +46,7 @@ class Transaction:
     def ok(self) -> bool:
         return self.done and self.error is None
 
-    def attach(self, link: GroundLink, now: float) -> None:
+    def attach(self, link: Link, now: float) -> None:
         self.link = link
         self.start(now)
 

@@ -96,13 +96,6 @@ class Grid:
         """``1 / (l[s, c] + offset)`` (eq. 26), 0 where unreachable; cached per grid size."""
         return _force_table(self.Lx, self.Ly, float(offset))
 
-    def reach(self):
-        """Exact ``l[s, c]`` lookups (:mod:`.reach`): the dense table on small grids,
-        tables that grow with the sides only on large ones. Cached per grid size."""
-        from .reach import reach_for
-
-        return reach_for(self.Lx, self.Ly)
-
     def reach_steps(self) -> np.ndarray:
         """``l[s, c]``: least moves from viable state ``s`` to be in cell ``c``.
 

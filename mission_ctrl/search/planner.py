@@ -24,6 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from .grid import DX, DY, N_ORIENT, Grid
+from .reach import reach_for
 from .maps import SearchMaps, beta
 from .rewards import (
     exploration_reward,
@@ -184,7 +185,7 @@ def decision_values(
     survive = 1.0 - maps.threat.reshape(-1).take(at)
     if p.w_c != 0.0:
         g_cell -= p.w_c * rivaling_force(
-            grid.reach(), p.force_offset, committed, alive, cells, who, cutoff=p.force_cutoff
+            reach_for(grid.Lx, grid.Ly), p.force_offset, committed, alive, cells, who, cutoff=p.force_cutoff
         )
     # each node's cell among the distinct ones, as a flat index into (R, N, U)
     U = cells.shape[-1]

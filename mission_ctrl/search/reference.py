@@ -34,6 +34,16 @@ def steps_to_cells(grid: Grid, start: int) -> dict[int, int]:
     return best
 
 
+def _paths(grid: Grid, first: int, T: int):
+    """The cells of every viable T-move path that begins with state ``first``."""
+    for cont in itertools.product(range(3), repeat=T - 1):
+        path = [first]
+        for m in cont:
+            path.append(int(grid.succ[path[-1], m]))
+        if grid.sentinel not in path:
+            yield [int(grid.cell_of[s]) for s in path]
+
+
 def reference_values(
     grid: Grid,
     p: PlannerParams,
@@ -73,37 +83,25 @@ def reference_values(
                 force += 1.0 / (reach[j][c] + p.force_offset)
         return -force
 
+    def value_of(i: int, cells: list[int]) -> float:
+        if p.T == 1:  # eq. 14
+            c = cells[0]
+            rho_t = (1 - K[c]) * (p.pi_v + nbar(t + 1) * p.pi_t)  # eq. 19
+            return p.w_f * rho_f(c) + p.w_e * rho_e(c) + p.w_t * rho_t + p.w_c * rho_c(i, c)
+        value = 0.0  # eqs. 21-24 with eq. 22's time-t values
+        for m, c in enumerate(cells):
+            alive_to_here = float(np.prod([1 - K[cc] for cc in cells[:m]]))
+            value += alive_to_here * (p.w_f * rho_f(c) + p.w_e * rho_e(c) + p.w_c * rho_c(i, c))
+        survive_all = float(np.prod([1 - K[cc] for cc in cells]))
+        return value + p.w_t * survive_all * (p.pi_v + nbar(t + p.T) * p.pi_t)  # eq. 23
+
     out = np.full((N, 3), -np.inf)
     for i in range(N):
-        if not alive[i]:
-            continue
-        for u in range(3):
+        for u in range(3) if alive[i] else ():
             first = int(grid.succ[committed[i], u])
-            if first == grid.sentinel:
-                continue
-            best = -np.inf
-            for cont in itertools.product(range(3), repeat=p.T - 1):
-                path = [first]
-                for m in cont:
-                    path.append(int(grid.succ[path[-1], m]))
-                if grid.sentinel in path:
-                    continue
-                cells = [int(grid.cell_of[s]) for s in path]
-                if p.T == 1:  # eq. 14
-                    c = cells[0]
-                    rho_t = (1 - K[c]) * (p.pi_v + nbar(t + 1) * p.pi_t)  # eq. 19
-                    value = p.w_f * rho_f(c) + p.w_e * rho_e(c) + p.w_t * rho_t + p.w_c * rho_c(i, c)
-                else:  # eqs. 21-24 with eq. 22's time-t values
-                    value = 0.0
-                    for m, c in enumerate(cells):
-                        alive_to_here = float(np.prod([1 - K[cc] for cc in cells[:m]]))
-                        value += alive_to_here * (
-                            p.w_f * rho_f(c) + p.w_e * rho_e(c) + p.w_c * rho_c(i, c)
-                        )
-                    survive_all = float(np.prod([1 - K[cc] for cc in cells]))
-                    value += p.w_t * survive_all * (p.pi_v + nbar(t + p.T) * p.pi_t)  # eq. 23
-                best = max(best, value)
-            out[i, u] = best
+            if first != grid.sentinel:
+                out[i, u] = max((value_of(i, cells) for cells in _paths(grid, first, p.T)),
+                                default=-np.inf)
     return out
 
 
