@@ -9,6 +9,8 @@ ground side); it holds no state of either. It provides
   that speaks this dialect.
 * :class:`ScanReceiver`: the ground-side half of reliable scan delivery: it
   acknowledges every COOPSEARCH_SCAN copy and reports each scan exactly once.
+* :class:`ScanSender` (:mod:`.sender`): the sending half: numbers scans and repeats each
+  with back-off until acknowledged.
 
 Message ids: COOPSEARCH_SCAN = 59100, COOPSEARCH_SCAN_ACK = 59101,
 COOPSEARCH_SENSOR_STATUS = 59102. The block
@@ -23,12 +25,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import coopsearch as mavlink
+from .sender import ScanSender
 
 MSG_ID_SCAN = mavlink.MAVLINK_MSG_ID_COOPSEARCH_SCAN
 MSG_ID_SCAN_ACK = mavlink.MAVLINK_MSG_ID_COOPSEARCH_SCAN_ACK
 MSG_ID_SENSOR_STATUS = mavlink.MAVLINK_MSG_ID_COOPSEARCH_SENSOR_STATUS
 
-__all__ = ["mavlink", "connect", "ScanReceiver", "Scan", "MSG_ID_SCAN", "MSG_ID_SCAN_ACK",
+__all__ = ["mavlink", "connect", "ScanReceiver", "ScanSender", "Scan", "MSG_ID_SCAN", "MSG_ID_SCAN_ACK",
            "MSG_ID_SENSOR_STATUS"]
 
 

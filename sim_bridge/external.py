@@ -6,7 +6,7 @@ frames to the ground link and back, unchanged. On the way it watches the vehicle
 telemetry (GLOBAL_POSITION_INT) and the waypoints the ground sends it (DO_REPOSITION):
 when the vehicle reaches a new waypoint it makes a scan there and sends it to the ground
 as the vehicle's own sensor component would (COOPSEARCH_SCAN from the vehicle's system id,
-component 191, repeated until acknowledged); a vehicle the threats destroy is sent
+component 191, repeated with back-off until acknowledged, as the sensor does); a vehicle the threats destroy is sent
 MAV_CMD_DO_FLIGHTTERMINATION once its last scan is acknowledged. External vehicles keep
 their own clock, so such a run is free-running.
 """
@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from coopsearch_dialect import mavlink
+from coopsearch_dialect import ScanSender, mavlink
 from mission_ctrl.geo import GeoGrid
 from mission_ctrl.link.transport import Endpoint
 
@@ -29,7 +29,8 @@ from .scenario import Scenario
 from .world import SimWorld
 
 SENSOR_COMPID = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
-RETRY_S = 0.2
+RETRY_S = 0.2  # first repeat of an unacknowledged scan, then twice as long each time
+MAX_RETRY_S = 0.5
 
 
 @dataclass
@@ -44,9 +45,7 @@ class _Vehicle:
     target: tuple[float, float] | None = None
     last_scanned: tuple[float, float] | None = None
     step: int = 0
-    pending: dict[int, tuple[bytes, float]] = field(default_factory=dict)  # seq -> frame, due
-    seq: int = 0
-    session: int = 0
+    sender: ScanSender = field(default_factory=lambda: ScanSender(RETRY_S, MAX_RETRY_S))
     doomed: str | None = None
     terminated_at: float | None = None
     encoder: Any = None
@@ -71,7 +70,7 @@ class ExternalBridge:
             g = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             g.bind(("127.0.0.1", 0))
             g.setblocking(False)
-            self.vehicles.append(_Vehicle(ep, g, session=int(time.time_ns() % (2**31)) + 1))
+            self.vehicles.append(_Vehicle(ep, g))
         self.thread = threading.Thread(target=self._loop, name="external-world", daemon=True)
 
     def sysids(self, timeout: float) -> list[int]:
@@ -161,9 +160,8 @@ class ExternalBridge:
             if t == "BAD_DATA":
                 continue
             if t == "COOPSEARCH_SCAN_ACK" and m.target_system == v.sysid:
-                if m.session == v.session:
-                    with self.lock:
-                        v.pending.pop(m.seq, None)
+                with self.lock:
+                    v.sender.on_ack(m)
                 continue  # for the sensor this bridge plays, not for the autopilot
             if t in ("COMMAND_INT", "COMMAND_LONG") and m.command == mavlink.MAV_CMD_DO_REPOSITION:
                 lat, lon = ((m.x / 1e7, m.y / 1e7) if t == "COMMAND_INT" else (m.param5, m.param6))
@@ -172,16 +170,20 @@ class ExternalBridge:
                         v.target = (lat, lon)
             self._to_vehicle(v, bytes(m.get_msgbuf()))
 
+    def _send_scan(self, v: _Vehicle, msg: Any) -> None:
+        """A scan to the ground as the vehicle's own sensor component would send it."""
+        frame = msg.pack(v.encoder)
+        v.encoder.seq = (v.encoder.seq + 1) % 256
+        self._to_ground(v, frame)
+
     # -- the world ---------------------------------------------------------------------------
     def _world(self, i: int, v: _Vehicle, now: float) -> None:
         s = self.s
         with self.lock:
-            for seq, (frame, due) in list(v.pending.items()):
-                if now >= due:
-                    self._to_ground(v, frame)
-                    v.pending[seq] = (frame, now + RETRY_S)
+            for msg in v.sender.due(now):
+                self._send_scan(v, msg)
             if v.doomed is not None:
-                if not v.pending and (v.terminated_at is None or now - v.terminated_at > 0.5):
+                if not v.sender.unacked and (v.terminated_at is None or now - v.terminated_at > 0.5):
                     v.terminated_at = now  # repeated until the vehicle stops flying
                     cmd = mavlink.MAVLink_command_long_message(
                         v.sysid, 1, mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 0, 1, 0, 0, 0, 0, 0, 0)
@@ -201,14 +203,8 @@ class ExternalBridge:
             k = v.step = v.step + 1
             c = y * s.search.Lx + x
             b, killed = self.world.on_arrival(i, c, k)
-            msg = mavlink.MAVLink_coopsearch_scan_message(
-                v.session, v.seq, int(k * 1e6), k, x, y, int(v.lat * 1e7), int(v.lon * 1e7),
-                float(v.alt or 0.0), math.nan, int(b))
-            frame = msg.pack(v.encoder)
-            v.encoder.seq = (v.encoder.seq + 1) % 256
-            v.pending[v.seq] = (frame, now + RETRY_S)
-            v.seq += 1
-            self._to_ground(v, frame)
+            self._send_scan(v, v.sender.scan(now, int(k * 1e6), k, x, y, int(v.lat * 1e7),
+                                             int(v.lon * 1e7), float(v.alt or 0.0), b))
             self.scans += 1
             if k <= s.search.T_f and killed:
                 v.doomed = f"shot down over cell ({x}, {y})"

@@ -315,3 +315,28 @@ def test_free_running_removes_a_vehicle_heard_but_without_progress():
     t3 = next(c for t, _, _, c in f.steps if t == 3)
     assert last_progress + 3.99 < t3 < last_progress + 4.02
     assert [t for t, *_ in f.steps] == list(range(13))
+
+
+def test_strict_ignores_a_second_scan_of_a_step_and_scans_of_steps_already_applied():
+    f = Flight([FakeVehicle(11), FakeVehicle(12)], T_f=4)
+    sent = []
+
+    def on_pump(link):
+        # once step 2 is applied, vehicle 11 repeats a scan of step 1 and of step 2 (say, a
+        # sensor restarted with a new session), each of a cell nobody flies over
+        if f.ctl.session.t == 2 and not sent:
+            sent.append(True)
+            link.extra += [link.scan(11, 1, (7, 7)), link.scan(11, 2, (7, 8))]
+
+    f.link.on_pump = on_pump
+    f.run()
+    assert sent and f.ctl.ignored_scans == 2
+    assert f.session.maps.certainty[0, 7 * 20 + 7] == 0.0
+    assert f.session.maps.certainty[0, 8 * 20 + 7] == 0.0
+
+
+def test_free_running_step_reports_name_the_vehicle_lost():
+    f = Flight([FakeVehicle(11), FakeVehicle(12, scans_until=2, heartbeats=False)], T_f=6,
+               strict=False).run()
+    named = [(t, lost) for t, _, lost, _ in f.steps if lost]
+    assert len(named) == 1 and named[0][1] == [12]

@@ -30,8 +30,6 @@ def _modules() -> dict[str, Path]:
     for pkg in PACKAGES:
         for p in sorted((ROOT / pkg).rglob("*.py")):
             rel = p.relative_to(ROOT)
-            if rel.as_posix() in GENERATED:
-                continue
             parts = list(rel.with_suffix("").parts)
             if parts[-1] == "__init__":
                 parts.pop()
@@ -40,6 +38,7 @@ def _modules() -> dict[str, Path]:
 
 
 MODULES = _modules()
+WRITTEN = {n: p for n, p in MODULES.items() if p.relative_to(ROOT).as_posix() not in GENERATED}
 
 
 def _imports(name: str, path: Path) -> set[str]:
@@ -109,13 +108,13 @@ def test_no_import_cycle_between_files():
 
 
 def test_no_module_is_longer_than_the_limit():
-    long = {n: len(p.read_text(encoding="utf-8").splitlines()) for n, p in MODULES.items()}
+    long = {n: len(p.read_text(encoding="utf-8").splitlines()) for n, p in WRITTEN.items()}
     assert not {n: k for n, k in long.items() if k > MAX_MODULE_LINES}
 
 
 def test_no_function_is_longer_than_the_limit():
     long = []
-    for name, path in MODULES.items():
+    for name, path in WRITTEN.items():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 n = node.end_lineno - node.lineno + 1

@@ -3,7 +3,8 @@
 The world (``sim_bridge``) decides when the vehicle is over a cell and what the sensor
 reads, and calls :meth:`SensorComponent.report`. Each scan goes out as COOPSEARCH_SCAN
 with a session number and a sequence number and is repeated (with back-off) until the
-ground answers COOPSEARCH_SCAN_ACK; the ground drops repeats by sequence number
+ground answers COOPSEARCH_SCAN_ACK (``coopsearch_dialect.ScanSender``, the protocol's
+sending half); the ground drops repeats by sequence number
 (``coopsearch_dialect.ScanReceiver``). So under packet loss no scan is lost while the
 vehicle lives, and none is counted twice. COOPSEARCH_SENSOR_STATUS (with every payload
 heartbeat and on :meth:`SensorComponent.mark_step`) tells how many scans exist, so the
@@ -13,11 +14,11 @@ ground also knows when it has the last ones.
 from __future__ import annotations
 
 import math
-import random
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable
 
+from coopsearch_dialect import ScanSender
 from coopsearch_dialect import mavlink as mav
 
 from . import Service
@@ -37,27 +38,13 @@ class Reading:
 SensorHook = Callable[[Any, float], Iterable[Reading] | None]
 
 
-@dataclass
-class _Pending:
-    msg: Any
-    due: float
-    attempts: int
-
-
 class SensorComponent(Service):
     """Payload component (default MAV_COMP_ID_ONBOARD_COMPUTER) that reports scans."""
-
-    MAX_PENDING = 100_000
-    RETRANSMIT_WINDOW = 64  # only the oldest unacknowledged scans are repeated
 
     def __init__(self, vehicle: Any, component: int, retry_s: float = 0.2, max_retry_s: float = 0.5) -> None:
         super().__init__(vehicle)
         self.component = component
-        self.retry_s = retry_s
-        self.max_retry_s = max_retry_s
-        self.session = random.SystemRandom().randrange(1, 2**32)
-        self.seq = 0
-        self.pending: dict[int, _Pending] = {}
+        self.sender = ScanSender(retry_s, max(retry_s, max_retry_s))
         self.next_hb_sim = 0.0
         self.last_hb_wall = 0.0
         self.hook: SensorHook | None = None
@@ -88,19 +75,13 @@ class SensorComponent(Service):
         if not v.alive:
             return -1
         lat, lon = v.latlon()
-        seq = self.seq
-        self.seq += 1
-        msg = mav.MAVLink_coopsearch_scan_message(
-            self.session, seq, int(v.sim_time * 1e6), int(step), int(cell_x), int(cell_y),
-            int(lat * 1e7), int(lon * 1e7), float(v.state.up), float(value), 1 if detection else 0)
-        if len(self.pending) >= self.MAX_PENDING:
-            oldest = min(self.pending)
-            del self.pending[oldest]
-            v.stats["scans_abandoned"] += 1
-        self.pending[seq] = _Pending(msg, time.monotonic() + self.retry_s, 1)
+        sender, abandoned = self.sender, self.sender.abandoned
+        msg = sender.scan(time.monotonic(), int(v.sim_time * 1e6), step, cell_x, cell_y,
+                          int(lat * 1e7), int(lon * 1e7), v.state.up, detection, value)
+        v.stats["scans_abandoned"] += sender.abandoned - abandoned
         self.send(msg)
         v.stats["scans_reported"] += 1
-        return seq
+        return msg.seq
 
     def mark_step(self, step: int) -> None:
         """The world finished step ``step``: announce how many scans exist so far
@@ -110,8 +91,10 @@ class SensorComponent(Service):
             self.send_status()
 
     def status_message(self) -> Any:
+        sender = self.sender
         return mav.MAVLink_coopsearch_sensor_status_message(
-            self.session, self.seq, self.step_marked, int(self.v.sim_time * 1e6), min(len(self.pending), 65535))
+            sender.session, sender.seq, self.step_marked, int(self.v.sim_time * 1e6),
+            min(sender.unacked, 65535))
 
     def send_status(self) -> None:
         if self.v.alive:
@@ -120,17 +103,13 @@ class SensorComponent(Service):
     @property
     def unacked(self) -> int:
         """Scans sent but not yet acknowledged."""
-        return len(self.pending)
+        return self.sender.unacked
 
     # -- protocol -------------------------------------------------------------------------
     def on_ack(self, m: Any) -> None:
-        if m.session != self.session:
-            self.v.stats["scan_ack_stale"] += 1
-            return
-        if self.pending.pop(m.seq, None) is not None:
-            self.v.stats["scans_acked"] += 1
-        else:
-            self.v.stats["scan_ack_duplicate"] += 1
+        outcome = self.sender.on_ack(m)
+        key = {"acked": "scans_acked", "duplicate": "scan_ack_duplicate"}.get(outcome, "scan_ack_stale")
+        self.v.stats[key] += 1
 
     def on_command(self, m: Any) -> None:
         if m.target_component != self.component:
@@ -162,15 +141,6 @@ class SensorComponent(Service):
     def wall_tick(self, now: float) -> None:
         if now - self.last_hb_wall >= 1.0:
             self._beat()
-        if not self.pending:
-            return
-        budget = self.RETRANSMIT_WINDOW  # oldest first; bounds the repeats nobody acknowledges
-        for p in self.pending.values():
-            if budget <= 0:
-                break
-            budget -= 1
-            if now >= p.due:
-                self.send(p.msg)
-                p.attempts += 1
-                p.due = now + min(self.max_retry_s, self.retry_s * (2 ** min(p.attempts - 1, 4)))
-                self.v.stats["scans_retransmitted"] += 1
+        for msg in self.sender.due(now) if self.sender.unacked else ():
+            self.send(msg)
+            self.v.stats["scans_retransmitted"] += 1

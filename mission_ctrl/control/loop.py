@@ -133,12 +133,17 @@ class StrictScheduler:
 
     def __init__(self, ctl: SearchController) -> None:
         self.ctl = ctl
+        self.applied = 0  # the last step whose scans went into the session
 
     def _collect(self) -> None:
+        """Keep each team vehicle's first scan of each step still to come; count the rest
+        (strangers, stale steps, second scans of a step, the lost) as ignored."""
         ctl = self.ctl
+        alive = ctl.session.alive[0]
         for scan in ctl.link.take_scans():
             i = ctl.index.get(scan.system)
-            if i is None:
+            if (i is None or not alive[i] or scan.step <= self.applied
+                    or (scan.step, i) in ctl.scans):
                 ctl.ignored_scans += 1
                 continue
             ctl.scans[(scan.step, i)] = scan
@@ -168,6 +173,7 @@ class StrictScheduler:
             scan = ctl.scans.pop((step, i), None)
             if scan is not None:
                 ctl._report(i, scan)
+        self.applied = step
 
     def _report_step(self, t: int, lost: list[int], on_step: OnStep | None) -> None:
         ctl = self.ctl
@@ -208,6 +214,7 @@ class FreeScheduler:
         self.ready: dict[int, tuple[int, float]] = {}  # vehicle -> (state after next, when)
         self.progress_at = [ctl.link.clock()] * N  # when each vehicle last reported a scan
         self.rows_done = 0
+        self.lost_since_report: list[int] = []
 
     def _decide_for(self, i: int) -> None:
         ctl = self.ctl
@@ -241,11 +248,13 @@ class FreeScheduler:
         for i in np.flatnonzero(ctl.session.alive[0]):
             if not ctl.link.vehicles[ctl.sysids[i]].alive:
                 ctl._lose([i], ctl._link_loss)
+                self.lost_since_report.append(i)
             elif self.step[i] < ctl.T_f:  # heard, but perhaps no longer searching
                 stalled = ctl.liveness.no_progress(self.progress_at[i], now,
                                                    f"no scan after step {self.step[i]}")
                 if stalled is not None:
                     ctl._lose([i], lambda _: stalled)
+                    self.lost_since_report.append(i)
 
     def run(self, on_step: OnStep | None) -> None:
         ctl, ses = self.ctl, self.ctl.session
@@ -263,7 +272,9 @@ class FreeScheduler:
             while self.rows_done < level:
                 self.rows_done += 1
                 ses.reach(self.rows_done)
+                lost, self.lost_since_report = self.lost_since_report, []
                 if on_step:
-                    on_step(self.rows_done, ses, StepReport(self.rows_done, len(live), ctl.late))
+                    on_step(self.rows_done, ses, StepReport(self.rows_done, len(live), ctl.late,
+                                                            [ctl.sysids[i] for i in lost]))
             if level >= ctl.T_f:
                 return

@@ -150,9 +150,16 @@ def cli_names() -> tuple[str, ...]:
     return tuple(sorted((f.cli_name for f in _REGISTRY), key=lambda n: (n != "ardupilot", n)))
 
 
-def flavour_of_firmware(firmware: int) -> Flavour:
-    """The flavour a plan file's ``firmwareType`` stands for (ArduPilot for unknown ids)."""
+def flavour_of_firmware(firmware: int) -> Flavour | None:
+    """The flavour a plan file's ``firmwareType`` stands for (None: no registered one)."""
     for f in _REGISTRY:
         if f.firmware == firmware:
             return f
-    return ARDUCOPTER
+    return None
+
+
+def item0_is_home(firmware: int) -> bool:
+    """Whether missions for this firmware hold the home position as item 0: as its flavour
+    says, and not for a firmware no flavour knows (QGroundControl's generic convention)."""
+    f = flavour_of_firmware(firmware)
+    return f is not None and f.item0_is_home

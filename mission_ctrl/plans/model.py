@@ -21,6 +21,7 @@ from typing import Iterable, Sequence
 
 from pymavlink import mavutil
 
+from ..link.flavours import item0_is_home
 from .files import PlanFormatError
 from .items import (GLOBAL_FRAMES, POSITION_COMMANDS, LatLon, MissionItem, command_name, frame_name,
                     from_int_frame, position_problem, rtl_item, takeoff_item, to_int_frame,
@@ -33,9 +34,9 @@ def keeps_home_as_item0(firmware_type: int) -> bool:
     """Whether a firmware (a MAV_AUTOPILOT) keeps its home position as mission item 0.
 
     ArduPilot does (its missions are numbered from home at 0); PX4 and the others do not.
-    The one place in the plans package that tells firmwares apart.
+    The one place in the plans package that asks; the autopilot flavour registry answers.
     """
-    return firmware_type == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+    return item0_is_home(firmware_type)
 
 @dataclass(frozen=True)
 class GeoPoint:

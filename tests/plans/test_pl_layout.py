@@ -140,8 +140,18 @@ def test_names_stay_importable_where_they_were():
         assert callable(getattr(qgc_plan, n)), n
 
 
-def test_firmwares_are_told_apart_in_one_function():
-    """Only keeps_home_as_item0 compares a firmware type with a MAV_AUTOPILOT."""
+def test_firmwares_are_told_apart_by_the_flavour_registry_not_in_plans():
+    """No function of plans compares a firmware type with a MAV_AUTOPILOT: it asks the
+    ground side's flavour registry (keeps_home_as_item0), which answers per flavour."""
+    from mission_ctrl.link.flavours import flavours
+    from mission_ctrl.plans.model import keeps_home_as_item0
+    from pymavlink import mavutil
+
+    mav = mavutil.mavlink
+    assert keeps_home_as_item0(mav.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    assert not keeps_home_as_item0(mav.MAV_AUTOPILOT_PX4)
+    assert not keeps_home_as_item0(mav.MAV_AUTOPILOT_GENERIC)  # no flavour: QGC's generic rule
+    assert {f.firmware for f in flavours() if f.item0_is_home} == {mav.MAV_AUTOPILOT_ARDUPILOTMEGA}
     places = []
     for path in PLANS_FILES:
         tree = ast.parse(path.read_text())
@@ -150,4 +160,4 @@ def test_firmwares_are_told_apart_in_one_function():
                 if any(isinstance(x, ast.Attribute) and x.attr.startswith("MAV_AUTOPILOT_")
                        for side in [cmp.left, *cmp.comparators] for x in ast.walk(side)):
                     places.append(f"{path.name}:{fn.name}")
-    assert sorted(set(places)) == ["model.py:keeps_home_as_item0"]
+    assert places == []
