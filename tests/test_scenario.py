@@ -1,6 +1,8 @@
 """Scenarios: the paper preset, TOML round trip, and every bad input refused up front."""
 
 import subprocess
+from dataclasses import fields
+from pathlib import Path
 import sys
 
 import pytest
@@ -127,3 +129,21 @@ def test_scenario_command_prints_loadable_toml(tmp_path):
 def test_every_subcommand_has_help(command):
     r = run_cli(command, "--help")
     assert r.returncode == 0 and "--set" in r.stdout
+
+
+def test_a_config_toml_written_before_the_configuration_split_loads_and_is_written_the_same():
+    """config.toml of an experiment run before the scenario became typed parts."""
+    old = Path(__file__).parent / "data" / "config-before-restructure.toml"
+    s = sc.load(old)
+    assert s == sc.preset("paper")
+    assert s.to_toml() == old.read_text(encoding="utf-8")
+    assert s.search.T_f == 250 and s.world.pkill == 0.2 and s.placement.cell_size == 30.0
+
+
+def test_every_scenario_key_belongs_to_exactly_one_part():
+    keys = [k for k, _ in sc.KEYS]
+    assert len(keys) == len(set(keys))
+    for part, cls in sc.PARTS.items():
+        owned = {k for k, owner in sc.KEYS if owner == part}
+        assert owned == {f.name for f in fields(cls)}, part
+    assert list(sc.Scenario().to_dict()) == keys
