@@ -5,6 +5,12 @@ the scan receiver. Everything advances in :meth:`pump`: receive what has arrived
 into the vehicles' states, acknowledge and collect scans, hand messages to transactions,
 let transactions retry, send the GCS heartbeat, declare silent vehicles lost. Blocking
 helpers (:meth:`run`, :meth:`wait_for`) pump until their condition holds or time runs out.
+
+What reaches :meth:`_dispatch` has passed the transport's checks (:mod:`.transport`): with
+a signing key only frames signed with it, without one only frames from the address each
+system was established at, so a forged frame changes no vehicle's state, liveness or
+transactions. When a vehicle does not answer, the errors say whether signing is why (the
+vehicle signs and the ground has no key, or frames were refused for their signature).
 """
 
 from __future__ import annotations
@@ -12,7 +18,7 @@ from __future__ import annotations
 import time
 from typing import Any, Callable, Iterable, Sequence
 
-from coopsearch_dialect import MSG_ID_SCAN, Scan, ScanReceiver
+from coopsearch_dialect import MSG_ID_SCAN, Scan, ScanReceiver, mavlink
 
 from .base import LinkError, Transaction
 from .heartbeat import GCS_HEARTBEAT_PERIOD, VehicleState, gcs_heartbeat, says_terminated, update_state
@@ -25,7 +31,10 @@ class GroundLink:
 
     ``endpoints``: connection strings (``udpin:127.0.0.1:14550``, one per vehicle or one
     shared); ``team``: the system ids to fly (messages from others are counted and
-    ignored; ``None`` accepts any system that sends a vehicle heartbeat).
+    ignored; ``None`` accepts any system that sends a vehicle heartbeat); ``signing_key``:
+    the 32-byte MAVLink 2 signing key (:func:`.signing.load_signing_key`) to sign every
+    frame with and to demand of every vehicle's frame (``None``: no signing). ``forward``:
+    a ground station to relay to, trusted as configured (see :mod:`.transport`).
     """
 
     def __init__(
@@ -36,8 +45,12 @@ class GroundLink:
         clock: Callable[[], float] = time.monotonic,
         on_scan: Callable[[Scan], None] | None = None,
         forward: str | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
-        self.transport = Transport(endpoints, forward)
+        self.transport = Transport(endpoints, forward, signing_key=signing_key, clock=clock,
+                                   route_timeout=heartbeat_timeout)
+        self.signing_key = signing_key
+        self.signing_vehicles: set[int] = set()  # systems heard sending signed frames
         self.clock = clock
         self.liveness = LivenessPolicy(heartbeat_timeout=heartbeat_timeout)
         self.fixed_team = team is not None
@@ -145,6 +158,9 @@ class GroundLink:
 
     def _dispatch(self, m: Any, now: float) -> None:
         sysid = m.get_srcSystem()
+        header = getattr(m, "_header", None)
+        if header is not None and header.incompat_flags & mavlink.MAVLINK_IFLAG_SIGNED:
+            self.signing_vehicles.add(sysid)
         v = self.vehicles.get(sysid)
         if v is None:
             if self.fixed_team or m.get_type() != "HEARTBEAT" or m.type == 6:  # 6 = GCS
@@ -196,8 +212,36 @@ class GroundLink:
         """Run one transaction; raise LinkError naming the vehicle if it fails."""
         self.run([tx], timeout)
         if tx.error:
-            raise LinkError(f"vehicle {tx.sysid}: {tx.error}")
+            raise LinkError(f"vehicle {tx.sysid}: {tx.error}{self.signing_hint([tx.sysid])}")
         return tx.result
+
+    def signing_hint(self, sysids: Iterable[int]) -> str:
+        """Why vehicles may not be answering, if signing may be why (``""``: it is not), to
+        append to an error: ``" (vehicle 7 signs its frames and ignores unsigned ones: this
+        ground has no signing key)"``. With a key, for vehicles not heard (or gone silent):
+        how many frames the key refused."""
+        sysids = set(sysids)
+        if self.signing_key is None:
+            signing = sorted(sysids & self.signing_vehicles)
+            if signing:
+                return (f" (vehicle {', '.join(map(str, signing))} signs its frames and ignores "
+                        "unsigned ones: this ground has no signing key)")
+            return ""
+        unheard = [s for s in sysids if s not in self.vehicles or not self.vehicles[s].alive]
+        c = self.counters
+        refused = [f"{n} {what}" for n, what in (
+            (c.bad_signature, "signed with another key"), (c.unsigned, "unsigned"),
+            (c.replayed, "replayed")) if n]
+        if unheard and refused:
+            return f" (frames refused by this ground's signing key: {', '.join(refused)})"
+        return ""
+        refused = [f"{n} {what}" for n, what in (
+            (getattr(c, "bad_signature", 0), "signed with another key"),
+            (getattr(c, "unsigned", 0), "unsigned"),
+            (getattr(c, "replayed", 0), "replayed")) if n]
+        if refused:
+            return f" (frames refused by this ground's signing key: {', '.join(refused)})"
+        return ""
 
     def wait_for(self, cond: Callable[[], bool], timeout: float, what: str) -> None:
         """Pump until ``cond()`` holds; LinkError saying ``what`` was awaited otherwise."""
@@ -217,6 +261,6 @@ class GroundLink:
             if self.clock() >= deadline:
                 raise LinkError(
                     f"no heartbeat from vehicle(s) {', '.join(map(str, missing))} "
-                    f"within {timeout:g} s"
+                    f"within {timeout:g} s{self.signing_hint(missing)}"
                 )
             self.pump(0.02)

@@ -5,16 +5,42 @@ are told apart by system id and answered at their own address); ``udpout:HOST:PO
 sends first to a vehicle that listens. Each peer address gets its own MAVLink parser, so
 interleaved streams never corrupt one another. Bytes that do not parse are counted, never
 fatal.
+
+Who may speak for a system:
+
+- **With a signing key** every frame sent is signed (MAVLink 2 signing, :mod:`.signing`)
+  and every frame received on a vehicle endpoint must carry a good signature with a
+  timestamp that moves forward; unsigned, wrongly signed and replayed frames are dropped
+  and counted (``unsigned``, ``bad_signature``, ``replayed``). A signed frame is the
+  system's whatever address it comes from: the route follows it.
+- **Without a key** a system's route (``routes[sysid]``: the endpoint and address it was
+  first heard at) is its identity. A frame claiming that system from any other address
+  is dropped and counted (``spoofed``) while the route is alive; only after the route has
+  been silent for longer than ``route_timeout`` (the heartbeat timeout: the vehicle is
+  lost by then anyway) is the system re-learned at the new address. A forged frame
+  cannot win while the real vehicle keeps talking; what first speaks for a system id
+  holds it, so a forger who speaks first or outlasts a silence does win: only a key
+  closes that.
+
+A watching ground station (``forward``) is trusted as configured and is not a vehicle:
+the vehicles' frames that passed these checks go up to it as they came (still signed by
+the vehicles), and its frames go down to the vehicles unchanged, never re-signed: a keyed
+vehicle obeys a ground station only if it signs with the same key itself.
 """
 
 from __future__ import annotations
 
+import math
 import select
 import socket
+import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 from coopsearch_dialect import mavlink
+
+from .liveness import HEARTBEAT_TIMEOUT
+from .signing import SignedParser, new_signing_state, rejected_for_signature, sign_outgoing, stamp
 
 GCS_SYSID = 255
 GCS_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
@@ -48,6 +74,10 @@ class LinkCounters:
     sent: int = 0
     send_errors: int = 0
     forwarded_down: int = 0  # frames from a watching ground station passed to vehicles
+    unsigned: int = 0  # with a key: frames without a signature, dropped
+    bad_signature: int = 0  # with a key: frames not signed with the key, dropped
+    replayed: int = 0  # with a key: signed frames seen before (or a minute old), dropped
+    spoofed: int = 0  # without a key: frames claiming a system from another address, dropped
 
 
 @dataclass
@@ -80,10 +110,11 @@ class Endpoint:
     def local_port(self) -> int:
         return self.sock.getsockname()[1]
 
-    def parser(self, addr: tuple[str, int]) -> Any:
+    def parser(self, addr: tuple[str, int], make: Callable[[], Any] | None = None) -> Any:
+        """The parser of peer ``addr`` (made by ``make``, default: unsigned pymavlink)."""
         p = self.parsers.get(addr)
         if p is None:
-            p = self.parsers[addr] = mavlink.MAVLink(None)
+            p = self.parsers[addr] = make() if make is not None else mavlink.MAVLink(None)
             p.robust_parsing = True
         return p
 
@@ -100,9 +131,16 @@ def _reset(parser: Any) -> None:
 
 
 class Transport:
-    """All ground endpoints; receives from any, sends to the address a system uses."""
+    """All ground endpoints; receives from any, sends to the address a system uses.
 
-    def __init__(self, specs: Iterable[str], forward: str | None = None) -> None:
+    ``signing_key``: sign everything sent and accept only frames signed with it;
+    ``clock`` and ``route_timeout``: how long a silent route keeps its system's identity
+    (without a key). See the module's docstring for the rules.
+    """
+
+    def __init__(self, specs: Iterable[str], forward: str | None = None,
+                 signing_key: bytes | None = None, clock: Callable[[], float] = time.monotonic,
+                 route_timeout: float = HEARTBEAT_TIMEOUT) -> None:
         self.endpoints: list[Endpoint] = []
         self.forward: Endpoint | None = None
         try:
@@ -114,7 +152,15 @@ class Transport:
             self.close()
             raise
         self.encoder = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self.signing_key = signing_key
+        self._rx_signing = None
+        if signing_key is not None:
+            sign_outgoing(self.encoder, signing_key)
+            self._rx_signing = new_signing_state(signing_key)
+        self.clock = clock
+        self.route_timeout = route_timeout
         self.routes: dict[int, tuple[Endpoint, tuple[str, int]]] = {}
+        self.route_heard: dict[int, float] = {}  # clock of the last frame accepted per system
         self.counters = LinkCounters()
 
     def close(self) -> None:
@@ -148,47 +194,80 @@ class Transport:
             except OSError:
                 self.counters.send_errors += 1
 
+    def _make_parser(self, ep: Endpoint) -> Callable[[], Any] | None:
+        """How to parse a new peer of ``ep``: signed only on vehicle endpoints with a key
+        (a watching ground station's frames are the vehicles' to check)."""
+        if self._rx_signing is None or ep is self.forward:
+            return None
+        return lambda: SignedParser(self._rx_signing, self.counters)
+
+    def _datagrams(self, ep: Endpoint) -> Iterator[tuple[tuple[str, int], list[Any]]]:
+        """(address, messages) of every datagram waiting on ``ep``."""
+        make = self._make_parser(ep)
+        while True:
+            try:
+                data, addr = ep.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # e.g. ICMP port unreachable reported on a udpout socket
+                return
+            try:
+                msgs = ep.parser(addr, make).parse_buffer(data) or []
+            except Exception:  # a parser that chokes on garbage: drop, count, go on
+                self.counters.bad_data += 1
+                ep.parsers.pop(addr, None)
+                continue
+            p = ep.parsers.get(addr)
+            if p is not None and p.buf_index < len(p.buf):
+                # a frame never spans datagrams: what is left is a truncated frame
+                self.counters.bad_data += 1
+                _reset(p)
+            yield addr, msgs
+
     def receive(self, timeout: float) -> list[Any]:
         """Messages that arrive within ``timeout`` s (at least one wait, then all ready)."""
         fds = self.fileno_map()
         out: list[Any] = []
         ready, _, _ = select.select(list(fds), [], [], max(timeout, 0.0))
+        now = self.clock() if ready else 0.0
         for fd in ready:
             ep = fds[fd]
-            while True:
-                try:
-                    data, addr = ep.sock.recvfrom(65535)
-                except (BlockingIOError, InterruptedError):
-                    break
-                except OSError:  # e.g. ICMP port unreachable reported on a udpout socket
-                    break
-                try:
-                    msgs = ep.parser(addr).parse_buffer(data) or []
-                except Exception:  # a parser that chokes on garbage: drop, count, go on
-                    self.counters.bad_data += 1
-                    ep.parsers.pop(addr, None)
-                    continue
-                p = ep.parsers.get(addr)
-                if p is not None and p.buf_index < len(p.buf):
-                    # a frame never spans datagrams: what is left is a truncated frame
-                    self.counters.bad_data += 1
-                    _reset(p)
-                for m in msgs:
-                    if m.get_type() == "BAD_DATA":
-                        self.counters.bad_data += 1
-                        continue
-                    if ep is self.forward:  # from the watching ground station
-                        self.counters.forwarded_down += 1
-                        self._forward_down(m)
-                        continue
-                    self.counters.received += 1
-                    self.routes[m.get_srcSystem()] = (ep, addr)
-                    self._forward_up(m)
-                    out.append(m)
+            for addr, msgs in self._datagrams(ep):
+                out += [m for m in msgs if self._accept(ep, addr, m, now)]
         return out
+
+    def _accept(self, ep: Endpoint, addr: tuple[str, int], m: Any, now: float) -> bool:
+        """Whether a parsed message is handed on (counting, forwarding what is not)."""
+        if m.get_type() == "BAD_DATA":
+            if not rejected_for_signature(m):  # a refused signature is counted already
+                self.counters.bad_data += 1
+            return False
+        if ep is self.forward:  # from the watching ground station
+            self.counters.forwarded_down += 1
+            self._forward_down(m)
+            return False
+        if not self._route_holds(m.get_srcSystem(), ep, addr, now):
+            self.counters.spoofed += 1
+            return False
+        self.counters.received += 1
+        self._forward_up(m)
+        return True
+
+    def _route_holds(self, sysid: int, ep: Endpoint, addr: tuple[str, int], now: float) -> bool:
+        """Whether a frame of ``sysid`` from (``ep``, ``addr``) may speak for it; if so, that
+        is its route from now on."""
+        route = self.routes.get(sysid)
+        if route is not None and not (route[0] is ep and route[1] == addr) \
+                and self.signing_key is None \
+                and now - self.route_heard.get(sysid, -math.inf) <= self.route_timeout:
+            return False  # another address while the route is alive: not that system
+        self.routes[sysid] = (ep, addr)
+        self.route_heard[sysid] = now
+        return True
 
     def send(self, msg: Any, sysid: int | None = None) -> bool:
         """Send to system ``sysid`` where it was last heard (or every udpout peer)."""
+        stamp(self.encoder)
         buf = msg.pack(self.encoder)
         self.encoder.seq = (self.encoder.seq + 1) % 256
         targets: list[tuple[Endpoint, tuple[str, int]]] = []

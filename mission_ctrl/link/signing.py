@@ -1,0 +1,130 @@
+"""MAVLink 2 signing on the ground side: the key file, signing what is sent, checking
+what is received.
+
+The key file is the one ``fake-autopilot --signing-key FILE`` reads: 64 hex digits are
+the raw 32-byte key; anything else is a passphrase, hashed with SHA-256 (what MAVProxy's
+``signing setup PASSPHRASE`` does). Outgoing frames are signed on link id 0 with
+timestamps in 10 us since 2015-01-01 taken from the wall clock, never going back.
+
+Incoming frames are checked the way the simulated autopilot checks them: the signature
+first (a frame that fails it changes nothing, so a forged frame cannot poison a stream's
+timestamp), then the timestamp of its stream (link id, system, component): one that does
+not move forward is a replay, and a stream first seen with a timestamp more than a minute
+old is one too. Every peer parser of a transport shares one signing state, so a frame
+replayed from another address is still a replay.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from typing import Any
+
+from coopsearch_dialect import mavlink
+
+SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
+LINK_ID = 0  # the link id the ground signs with (as the simulated autopilot does)
+NEW_STREAM_SLACK = 6_000_000  # 60 s in signing units: how old a new stream may start
+
+__all__ = ["LINK_ID", "SigningKeyError", "SignedParser", "load_signing_key", "new_signing_state",
+           "rejected_for_signature", "sign_outgoing", "signing_now", "stamp"]
+
+
+class SigningKeyError(ValueError):
+    """A signing key file that cannot be used (the message names the file and why)."""
+
+
+def signing_now() -> int:
+    """Current MAVLink 2 signing timestamp (units of 10 microseconds since 2015)."""
+    return int((time.time() - SIGNING_EPOCH) * 100_000)
+
+
+def load_signing_key(path: str) -> bytes:
+    """The 32-byte key in file ``path``: 64 hex digits as they are, anything else a
+    passphrase hashed with SHA-256 (leading and trailing white space ignored). Raises
+    :class:`SigningKeyError` for a file that is missing, unreadable or empty."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read().strip()
+    except OSError as e:
+        raise SigningKeyError(f"signing key file {path}: {e.strerror or e}") from None
+    if not data:
+        raise SigningKeyError(f"signing key file {path} is empty")
+    try:
+        text = data.decode("ascii")
+        if len(text) == 64:
+            return bytes.fromhex(text)
+    except (UnicodeDecodeError, ValueError):
+        pass
+    return hashlib.sha256(data).digest()
+
+
+def sign_outgoing(encoder: Any, key: bytes) -> None:
+    """Make a pymavlink encoder sign every frame it packs with ``key``."""
+    encoder.signing.secret_key = key
+    encoder.signing.sign_outgoing = True
+    encoder.signing.link_id = LINK_ID
+    encoder.signing.timestamp = signing_now()
+
+
+def stamp(encoder: Any) -> None:
+    """Before packing: the encoder's timestamp catches up with the wall clock (it never goes
+    back; pymavlink adds one per frame)."""
+    if encoder.signing.sign_outgoing:
+        encoder.signing.timestamp = max(encoder.signing.timestamp, signing_now())
+
+
+def new_signing_state(key: bytes) -> Any:
+    """One receive-side signing state (key, stream timestamps) for all of a transport's
+    parsers."""
+    state = mavlink.MAVLinkSigning()
+    state.secret_key = key
+    return state
+
+
+class SignedParser(mavlink.MAVLink):
+    """A peer's parser that accepts only frames signed with the key, counting what it
+    rejects in ``counters`` (``unsigned``, ``bad_signature``, ``replayed``). Rejected frames
+    come out as BAD_DATA whose reason names the signature."""
+
+    def __init__(self, state: Any, counters: Any) -> None:
+        super().__init__(None, 0, 0)
+        self.robust_parsing = True
+        self.signing = state
+        self.counters = counters
+        self._failed = False
+        state.allow_unsigned_callback = _refuse
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
+        h = hashlib.sha256()
+        h.update(self.signing.secret_key)
+        h.update(msgbuf[:-6])
+        if h.digest()[:6] != bytes(msgbuf[-6:]):
+            self.counters.bad_signature += 1
+            self._failed = True
+            return False
+        tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+        ts = tlow + (thigh << 32)
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        last = self.signing.stream_timestamps.get(stream)
+        if (ts <= last) if last is not None else (ts + NEW_STREAM_SLACK < signing_now()):
+            self.counters.replayed += 1
+            self._failed = True
+            return False
+        self.signing.stream_timestamps[stream] = ts
+        return True
+
+
+def _refuse(parser: Any, _msgid: int) -> bool:
+    """pymavlink's ``allow_unsigned_callback``: refuse, and count an unsigned frame (a
+    signed one that failed its check was counted by :meth:`SignedParser.check_signature`)."""
+    if parser._failed:
+        parser._failed = False
+    else:
+        parser.counters.unsigned += 1
+    return False
+
+
+def rejected_for_signature(m: Any) -> bool:
+    """Whether a BAD_DATA message is a frame a :class:`SignedParser` refused."""
+    return "signature" in str(getattr(m, "reason", ""))
