@@ -257,15 +257,19 @@ class Vehicle:
             self.state.up = up_amsl - alt
             self.telemetry.send(self.telemetry.home_position())
 
+    TERMINATION_BEATS = 5  # heartbeats a shot-down vehicle sends on its way down
+
     def kill(self, reason: str = "destroyed") -> None:
-        """Death: a final HEARTBEAT in MAV_STATE_FLIGHT_TERMINATION and a STATUSTEXT from the
-        autopilot, a final heartbeat from the payload, then silence on every component."""
+        """Death: HEARTBEATs in MAV_STATE_FLIGHT_TERMINATION (a few, as a falling vehicle
+        beats on its way down, so a lossy link still carries one) and a STATUSTEXT from
+        the autopilot, a final heartbeat from the payload, then silence on every component."""
         with self.lock:
             if not self.alive:
                 return
             self.terminated = True
             self.armed = False
-            self.send(self.heartbeat.message())
+            for _ in range(self.TERMINATION_BEATS):
+                self.send(self.heartbeat.message())
             self.statustext(f"Vehicle lost: {reason}", mav.MAV_SEVERITY_EMERGENCY)
             self.send(self.sensor.heartbeat_message(mav.MAV_STATE_FLIGHT_TERMINATION), self.sensor.component)
             self.alive = False

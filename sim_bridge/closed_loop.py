@@ -36,8 +36,11 @@ class LoopOptions:
     latency_ms: float = 0.0
     autopilot: str = "ardupilot"
     vehicle: str = "copter"
-    wait_timeout: float = 10.0  # s of wall time the world waits for one vehicle at a boundary
+    wait_timeout: float = 90.0  # s of wall time without any answer after which the lockstep
+    # world takes the ground for gone (it never gives up on one vehicle on its own)
     silence: dict[int, float] = field(default_factory=dict)  # vehicle index -> sim time its link dies
+    outages: dict[int, tuple[tuple[float, float], ...]] = field(default_factory=dict)  # vehicle
+    # index -> (start, end) intervals of simulated time with its link down
     on_ports: Callable[[list[int]], None] | None = None  # told the ground's UDP ports (tests)
     step_timeout: float = 60.0  # s the ground waits for a vehicle's next scan
     retry_s: float | None = None  # resend unanswered commands and scans after this (wall s);

@@ -16,9 +16,11 @@ from typing import Callable
 
 import numpy as np
 
+from fake_autopilot import flavours as fl
 from fake_autopilot.swarm import Swarm
 from fake_autopilot.vehicle import Vehicle
 from mission_ctrl.geo import GeoGrid
+from mission_ctrl.link.liveness import SILENCE_GRACE
 
 from .scenario import Scenario
 from .vehicle_world import (CLIMB_SPEEDUP, DT, SETUP_SPEEDUP, WAIT_POLL, WorldError, WorldState,
@@ -30,14 +32,16 @@ class LockstepWorld:
     """Drives a lockstep swarm through the search's step boundaries (its own thread)."""
 
     def __init__(self, swarm: Swarm, vehicles: list[Vehicle], s: Scenario,
-                 geo: GeoGrid, world: SimWorld, wait_timeout: float = 60.0) -> None:
+                 geo: GeoGrid, world: SimWorld, wait_timeout: float = 90.0,
+                 grace: float = SILENCE_GRACE) -> None:
         self.swarm, self.vehicles, self.s, self.geo = swarm, vehicles, s, geo
         self.world = world
-        self.wait_timeout = wait_timeout
+        self.wait_timeout = wait_timeout  # s without any answer: the ground is gone
+        self.grace = grace  # s of link outage the ground waits out (its silence grace)
         self.state = WorldState()
         self.stop = threading.Event()
         self.radius = geo.cell_size / 4
-        self.gone: set[int] = set()  # vehicles the world stopped waiting for
+        self.gone: set[int] = set()  # vehicles that left the search alive (retired)
         self.first_cells = first_cells_of(s)
         self.thread = threading.Thread(target=self._main, name="world", daemon=True)
 
@@ -67,27 +71,53 @@ class LockstepWorld:
         return {i: (int(x), int(y)) for i, x, y in zip(live, xs, ys)}
 
     # -- waiting ---------------------------------------------------------------------------
-    def _wait(self, ok: Callable[[int], bool], what: str) -> None:
-        """Until ``ok(i)`` for every live vehicle; one that keeps the world waiting longer
-        than the timeout (its link is dead, its ground is gone) is left behind.
+    def _retired(self, i: int) -> bool:
+        """Left the search: sent home by the ground (RTL or LAND), or its simulated link has
+        been down longer than the grace the ground waits out (the ground lets it go too)."""
+        v = self.vehicles[i]
+        if v.mode.behaviour in (fl.RTL, fl.LAND):
+            return True
+        t = self.swarm.sim_time
+        down = max((t - a for a, b in v.config.faults.outages if a <= t < b), default=0.0)
+        return down > self.grace
 
-        Woken by the vehicles' I/O thread each time it has served their links, the only
-        place where what the world waits for (an ack, a waypoint) can change."""
-        deadline = time.monotonic() + self.wait_timeout
-        with self.swarm.lock:
-            waiting = self._live()
-            while True:
-                waiting = [i for i in waiting if self.vehicles[i].alive and not ok(i)]
+    def _wait(self, ok: Callable[[int], bool], what: str) -> None:
+        """Until ``ok(i)`` for every vehicle in the search.
+
+        While it waits the clock runs at real time: vehicles hover and beat, and a link
+        outage (simulated time) ends as the ground's silence timer (wall time) runs, so
+        both sides count a silence in the same clock. The world never gives up on a
+        vehicle on its own: only one that the ground retired, or whose link is down longer
+        than the ground's grace, leaves the search (:meth:`_retired`). If nothing at all
+        changes for ``wait_timeout`` s, the ground is gone: WorldError.
+
+        Woken by the vehicles' I/O thread each time it has served their links."""
+        progress = stepped = time.monotonic()
+        waiting = self._live()
+        while True:
+            with self.swarm.lock:
+                for i in waiting:
+                    if self.vehicles[i].alive and self._retired(i) and i not in self.gone:
+                        self.gone.add(i)
+                        self.state.abandoned.append((self.state.step, i, f"retired: {what}"))
+                still = [i for i in waiting if self.vehicles[i].alive and i not in self.gone
+                         and not ok(i)]
+                now = time.monotonic()
+                if len(still) < len(waiting):
+                    progress = now
+                waiting = still
                 if not waiting:
                     return
                 if self.stop.is_set():
                     raise WorldError("stopped")
-                if time.monotonic() > deadline:
-                    for i in waiting:
-                        self.gone.add(i)
-                        self.state.abandoned.append((self.state.step, i, f"no answer: {what}"))
-                    return
+                if now - progress > self.wait_timeout:
+                    raise WorldError(f"no answer from the ground for {self.wait_timeout:g} s: "
+                                     f"{what} (vehicles {', '.join(str(i) for i in waiting)})")
                 self.swarm.served.wait(WAIT_POLL)
+            now = time.monotonic()
+            if now - stepped >= WAIT_POLL:  # the clock at real time
+                self.swarm.step(min(now - stepped, DT))
+                stepped = now
 
     def _fly_until(self, cond: Callable[[], bool], what: str, max_sim_s: float = 600.0,
                    speedup: float | None = None) -> None:
@@ -143,12 +173,12 @@ class LockstepWorld:
                     b, doomed[i] = self.world.on_arrival(i, c, k)
                     self.vehicles[i].sensor.report(x, y, int(b), step=k)
                     self.state.scans += 1
+            if k == s.search.T_f + 1:
+                break  # the survivors' last word: the search is over, nothing to wait for
             self._wait(lambda i: self.vehicles[i].sensor.unacked == 0,
                        f"the ground to acknowledge the scan of step {k}")
-            if k == s.search.T_f + 1:
-                break  # the survivors' last word: the search is over
             with self.swarm.lock:
-                for i in live:
+                for i in self._live():
                     x, y = cells[i]
                     if doomed[i]:
                         self.vehicles[i].kill(f"shot down over cell ({x}, {y})")

@@ -108,12 +108,13 @@ class BuiltInVehicles:
         lat, lon = geo.cell_center(x, y)
         faults = FaultConfig(loss_out=o.loss, loss_in=o.loss, latency_ms=o.latency_ms,
                              seed=self.seed * 1000 + i,
-                             outages=((o.silence[i], 1e12),) if i in o.silence else ())
+                             outages=tuple(o.outages.get(i, ())) + (
+                                 ((o.silence[i], 1e12),) if i in o.silence else ()))
         return VehicleConfig(
             sysid=sysid, autopilot=o.autopilot, vehicle=o.vehicle,
             endpoint=f"udpout:127.0.0.1:{port}", home=(float(lat), float(lon), geo.alt0),
             heading_deg=float(geo.yaw(heading)), scan_retry_s=self.retry_s,
-            scan_retry_max_s=max(self.retry_s, 0.5),
+            scan_retry_max_s=max(self.retry_s, min(0.5, 4 * self.retry_s)),
             heartbeat_min_wall_s=self.clock.heartbeat_min_wall_s, faults=faults)
 
     def start(self, ports: list[int]) -> None:

@@ -126,6 +126,7 @@ class FakeVehicle:
     travel: float = 1.0  # s from a waypoint to its scan
     scans_until: int | None = None  # last step it reports (None: all)
     heartbeats: bool = True  # False: silent from the moment its scans stop
+    outage: tuple[float, float] | None = None  # link clock [start, end): not heard at all
     waypoints: list[Waypoint] = field(default_factory=list)
     due: list[tuple[float, Scan]] = field(default_factory=list)
 
@@ -194,6 +195,8 @@ class FakeTeamLink:
         if self.on_pump is not None:
             self.on_pump(self)
         for fv in self.team.values():
+            if fv.outage is not None and fv.outage[0] <= now < fv.outage[1]:
+                continue  # its link is down: nothing heard, its scans wait
             ready = [d for d in fv.due if d[0] <= now]
             fv.due = [d for d in fv.due if d[0] > now]
             self.new_scans += [s for _, s in ready]

@@ -249,3 +249,35 @@ def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path):
         if i not in everyone:
             assert v["lost"] is None
     assert summary["world"]["scans"] >= 20
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lockstep_equals_direct_under_half_the_packets_lost_each_way_with_deaths(tmp_path, seed):
+    """50% loss each way, pkill 0.6: the world and the ground agree on every death."""
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=25", "pkill=0.6"])
+    summary, got = fly(tmp_path, "lossy", s, "cooperative", seed, loss=0.5)
+    assert summary["error"] is None
+    assert got == direct(tmp_path, s, "cooperative", seed)
+    assert summary["world"]["left_behind"] == []
+    dead = [v for v in summary["vehicles"] if not v["alive"]]
+    assert len(dead) == len(summary["world"]["kills"])  # lost on both sides, and only those
+    assert all(v["lost"] in ("flight termination", "silent for 6 s") for v in dead)
+
+
+def test_lockstep_equals_direct_through_a_3_s_outage_of_one_vehicle(tmp_path):
+    """An outage longer than the heartbeat timeout: the ground calls the vehicle silent,
+    the world's clock runs on while it waits, the link comes back, nothing is lost."""
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=25", "M=0"])
+    summary, got = fly(tmp_path, "outage", s, "cooperative", 4, outages={1: ((50.0, 53.0),)})
+    assert summary["error"] is None
+    assert got == direct(tmp_path, s, "cooperative", 4)
+    assert all(v["alive"] for v in summary["vehicles"])
+
+
+def test_lockstep_equals_direct_through_a_5_s_outage_of_every_vehicle(tmp_path):
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=25", "M=0"])
+    outages = {i: ((50.0, 55.0),) for i in range(5)}
+    summary, got = fly(tmp_path, "outage5", s, "cooperative", 4, outages=outages)
+    assert summary["error"] is None
+    assert got == direct(tmp_path, s, "cooperative", 4)

@@ -151,15 +151,17 @@ def test_strict_reports_every_step_once_with_everyone_alive():
 def test_strict_removes_a_silent_vehicle_with_its_links_reason():
     silent = FakeVehicle(12, scans_until=3, heartbeats=False)
     f = Flight([FakeVehicle(11), silent, FakeVehicle(13)], T_f=7).run()
-    assert f.ctl.lost_reasons == {1: "silent for 3 s"}
+    # the link calls it silent after 3 s; a lockstep search waits out the grace (6 s): a
+    # shorter silence may be an outage that the world waits out too
+    assert f.ctl.lost_reasons == {1: "silent for 6 s"}
     assert f.link.vehicles[12].lost == "silent for 3 s"
     assert list(f.session.alive[0]) == [True, False, True]
     # it reported steps 1..3, so it died in step 3: no scan of step 4
     assert [(t, alive, lost) for t, alive, lost, _ in f.steps] == (
         [(t, 3, []) for t in range(3)] + [(3, 2, [12])] + [(t, 2, []) for t in range(4, 8)])
-    # the step waited for the link to declare it lost: 3 s of silence
+    # the step waited out the silence grace: 6 s
     wait = f.steps[3][3] - f.steps[2][3]
-    assert 3.0 < wait < 3.02
+    assert 6.0 < wait < 6.02
     # no waypoint after its death; the others got one every step
     assert [w.n for w in f.link.waypoints_of(12)] == [1, 2, 3, 4]
     assert len(f.link.waypoints_of(11)) == len(f.link.waypoints_of(13)) == 8
@@ -204,7 +206,7 @@ def test_strict_last_step_deaths_are_those_without_a_final_scan():
     f = Flight([FakeVehicle(11), FakeVehicle(12, scans_until=4, heartbeats=False)], T_f=4).run()
     assert [(t, alive, lost) for t, alive, lost, _ in f.steps] == (
         [(t, 2, []) for t in range(4)] + [(4, 1, [12])])
-    assert f.ctl.lost_reasons == {1: "silent for 3 s"}
+    assert f.ctl.lost_reasons == {1: "silent for 6 s"}
 
 
 def test_strict_ignores_scans_from_systems_outside_the_team():
@@ -340,3 +342,22 @@ def test_free_running_step_reports_name_the_vehicle_lost():
                strict=False).run()
     named = [(t, lost) for t, _, lost, _ in f.steps if lost]
     assert len(named) == 1 and named[0][1] == [12]
+
+
+def test_strict_waits_out_a_silence_shorter_than_the_grace_and_the_vehicle_carries_on():
+    """An outage of 4.5 s (longer than the 3 s heartbeat timeout, shorter than the 6 s
+    grace): the link calls the vehicle silent, then hears it again; the search keeps it."""
+    out = FakeVehicle(12, outage=(START + 2.5, START + 7.0))
+    f = Flight([FakeVehicle(11), out], T_f=6).run()
+    assert f.ctl.lost_reasons == {}
+    assert list(f.session.alive[0]) == [True, True]
+    assert [w.n for w in out.waypoints] == list(range(1, 8))
+    assert [(t, alive) for t, alive, _, _ in f.steps] == [(t, 2) for t in range(7)]
+
+
+def test_strict_sends_home_a_vehicle_heard_but_making_no_progress():
+    f = Flight([FakeVehicle(11), FakeVehicle(12, scans_until=2)], T_f=4, step_timeout=5.0).run()
+    rtl = [tx for tx in f.link.started
+           if getattr(tx, "command", None) == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH]
+    assert [tx.sysid for tx in rtl] == [12]
+    assert f.ctl.lost_reasons == {1: "no scan of step 3 within 5 s"}

@@ -26,11 +26,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from coopsearch_dialect import Scan
+from coopsearch_dialect import Scan, mavlink
 
 from ..geo import GeoGrid
 from ..link import GroundLink, action, telemetry
-from ..link.liveness import LivenessPolicy, Loss
+from ..link.liveness import LivenessPolicy, Loss, LossReason
 from ..search.session import SearchSession
 from .team import ControlConfig
 
@@ -60,7 +60,8 @@ class SearchController:
         self.link, self.geo, self.session = link, geo, session
         self.sysids, self.keys, self.T_f = list(sysids), keys, T_f
         self.cfg = cfg or ControlConfig()
-        self.liveness = LivenessPolicy(link.liveness.heartbeat_timeout, self.cfg.step_timeout)
+        self.liveness = LivenessPolicy(link.liveness.heartbeat_timeout, self.cfg.step_timeout,
+                                       link.liveness.silence_grace)
         self.index = {s: i for i, s in enumerate(self.sysids)}
         self.scans: dict[tuple[int, int], Scan] = {}  # (step, vehicle index) -> scan
         self.late = 0
@@ -78,8 +79,19 @@ class SearchController:
         mask = np.zeros((1, self.session.N), dtype=bool)
         for i in lost:
             mask[0, i] = True
-            self.losses[i] = why(i)
+            self.losses[i] = loss = why(i)
+            if not (isinstance(loss, Loss) and loss.reason is LossReason.TERMINATED):
+                self._retire(i)
         self.session.report_loss(mask)
+
+    def _retire(self, i: int) -> None:
+        """A vehicle out of the search but perhaps still flying: no more waypoints; home."""
+        sysid = self.sysids[i]
+        for tx in list(getattr(self.link, "transactions", ())):
+            if tx.sysid == sysid and getattr(tx, "command", None) == mavlink.MAV_CMD_DO_REPOSITION:
+                tx.fail("the vehicle left the search")
+        self.link.start(action.return_to_launch(sysid, timeout=self.cfg.command_timeout,
+                                                retries=self.cfg.command_retries))
 
     def _link_loss(self, i: int) -> Loss | str:
         return self.link.vehicles[self.sysids[i]].loss or "lost"
@@ -102,7 +114,8 @@ class SearchController:
         lat, lon = self._centre(state)
         # a waypoint must get through: retry until acknowledged or the vehicle is lost
         self.link.start(action.reposition(self.sysids[i], lat, lon, self.geo.altitude,
-                                          timeout=self.cfg.command_timeout, retries=10_000))
+                                          timeout=self.cfg.command_timeout, retries=10_000,
+                                          through_silence=self.cfg.strict))
 
     def begin(self) -> None:
         """Send every vehicle its committed first move u(0)."""
@@ -148,22 +161,35 @@ class StrictScheduler:
                 continue
             ctl.scans[(scan.step, i)] = scan
 
+    def _gone(self, i: int, now: float) -> Loss | str | None:
+        """Why vehicle ``i`` is lost for a lockstep search, or None while it may still
+        report: it said it is terminated, or its silence outlasted the grace (a shorter
+        one is an outage that the world, holding its clock, waits out too)."""
+        ctl = self.ctl
+        loss = ctl.link.vehicles[ctl.sysids[i]].loss
+        if loss is None:
+            return None
+        if not ctl.liveness.recovers(loss):
+            return loss
+        return ctl.liveness.silent_too_long(loss, now)
+
     def _wait_step(self, step: int) -> list[int]:
         """Pump until every live vehicle reported scan ``step`` or is lost; the lost."""
         ctl = self.ctl
         start = ctl.link.clock()
         while True:
             self._collect()
+            now = ctl.link.clock()
             alive = ctl.session.alive[0]
             missing = [i for i in np.flatnonzero(alive) if (step, i) not in ctl.scans]
-            lost = [i for i in missing if not ctl.link.vehicles[ctl.sysids[i]].alive]
-            if len(lost) == len(missing):
-                ctl._lose(lost, ctl._link_loss)
-                return lost
-            stalled = ctl.liveness.no_progress(start, ctl.link.clock(), f"no scan of step {step}")
+            gone = {i: why for i in missing if (why := self._gone(i, now)) is not None}
+            if len(gone) == len(missing):
+                ctl._lose(list(gone), gone.__getitem__)
+                return list(gone)
+            stalled = ctl.liveness.no_progress(start, now, f"no scan of step {step}")
             if stalled is not None:
-                ctl._lose(lost, ctl._link_loss)
-                ctl._lose([i for i in missing if i not in lost], lambda i: stalled)
+                ctl._lose(list(gone), gone.__getitem__)
+                ctl._lose([i for i in missing if i not in gone], lambda i: stalled)
                 return missing
             ctl.link.pump(0.005)
 

@@ -195,5 +195,8 @@ def return_team(link: GroundLink, sysids: Sequence[int], timeout: float = 20.0) 
     txs = [action.return_to_launch(s, timeout=0.3, retries=30) for s in sysids
            if link.vehicles[s].alive]
     link.run(txs, timeout)
-    return [f"vehicle {tx.sysid}: {tx.error}" for tx in txs if tx.error]
+    # a repeated RTL (its first ack lost) is refused once the vehicle has landed: it is home
+    home = {tx.sysid for tx in txs if tx.result == mavlink.MAV_RESULT_DENIED
+            and not link.vehicles[tx.sysid].armed}
+    return [f"vehicle {tx.sysid}: {tx.error}" for tx in txs if tx.error and tx.sysid not in home]
 

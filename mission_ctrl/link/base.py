@@ -17,6 +17,7 @@ class Link(Protocol):
 
     sysid: int  # the ground's own system id
     vehicles: dict[int, Any]  # system id -> VehicleState
+    liveness: Any  # the LivenessPolicy that says who is lost
 
     def send(self, msg: Any, sysid: int | None = None) -> bool: ...
 

@@ -47,8 +47,12 @@ class CommandTx(Transaction):
         timeout: float = ACK_TIMEOUT,
         retries: int = RETRIES,
         accept: Sequence[int] = (mavlink.MAV_RESULT_ACCEPTED,),
+        through_silence: bool = False,
     ) -> None:
         super().__init__(sysid)
+        # keep trying while the vehicle is only silent (it may come back), not once it is
+        # lost for good: what a waypoint in a lockstep search needs
+        self.through_silence = through_silence
         p = list(params) + [math.nan] * (7 - len(params))
         self.command, self.params, self.compid, self.frame = command, p[:7], compid, frame
         self.timeout, self.retries, self.accept = timeout, retries, tuple(accept)
@@ -97,7 +101,8 @@ class CommandTx(Transaction):
 
     def tick(self, now: float) -> None:
         v = self.link.vehicles.get(self.sysid) if self.link else None
-        if v is not None and v.lost is not None:
+        if v is not None and v.loss is not None and not (
+                self.through_silence and self.link.liveness.recovers(v.loss)):
             self.fail(f"{command_name(self.command)}: vehicle lost ({v.lost})")
             return
         if now < self.deadline:

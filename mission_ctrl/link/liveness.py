@@ -5,6 +5,12 @@ shot-down vehicle's last word), when it has been silent for longer than the hear
 timeout (MAVSDK also uses 3 s), or, for the search, when it is heard but makes no
 progress (no scan of its next cell within the progress timeout). A silent vehicle that is
 heard again is back; a terminated one or one that stopped searching is not.
+
+A lockstep search holds the world's clock while it waits, so a vehicle that falls silent
+may be in a short outage: there it leaves the search only when it says it is terminated,
+when its silence outlasts the grace (:meth:`LivenessPolicy.silent_too_long`), or when it
+makes no progress. The lockstep world applies the same grace to the links it simulates,
+so both sides let the same vehicles go.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from enum import Enum
 
 HEARTBEAT_TIMEOUT = 3.0  # s of silence after which a vehicle is lost
 PROGRESS_TIMEOUT = 60.0  # s without the next scan after which a vehicle leaves the search
+SILENCE_GRACE = 2 * HEARTBEAT_TIMEOUT  # s of silence a lockstep search waits out
 
 
 class LossReason(Enum):
@@ -38,6 +45,7 @@ class Loss:
 class LivenessPolicy:
     heartbeat_timeout: float = HEARTBEAT_TIMEOUT
     progress_timeout: float = PROGRESS_TIMEOUT
+    silence_grace: float = SILENCE_GRACE
 
     def terminated(self, now: float) -> Loss:
         return Loss(LossReason.TERMINATED, now, "flight termination")
@@ -51,6 +59,16 @@ class LivenessPolicy:
     def recovers(self, loss: Loss) -> bool:
         """Whether hearing from a lost vehicle brings it back (only after a silence)."""
         return loss.reason is LossReason.SILENT
+
+    def silent_too_long(self, loss: Loss | None, now: float) -> Loss | None:
+        """A silence (declared at ``loss.at``, after the heartbeat timeout) that has lasted
+        longer than the grace: lost for a lockstep search too."""
+        if loss is None or loss.reason is not LossReason.SILENT:
+            return None
+        silent_for = now - loss.at + self.heartbeat_timeout
+        if silent_for > self.silence_grace:
+            return Loss(LossReason.SILENT, now, f"silent for {self.silence_grace:g} s")
+        return None
 
     def no_progress(self, since: float, now: float, what: str) -> Loss | None:
         """The loss of a vehicle whose last progress was at ``since``, if too long ago;
