@@ -5,14 +5,16 @@ unsigned vehicle. Real fake autopilots on free 127.0.0.1 ports, free-running."""
 from __future__ import annotations
 
 import hashlib
+import socket
 
 import pytest
 
+from coopsearch_dialect import mavlink
 from fake_autopilot import Swarm, VehicleConfig
 from fake_autopilot.link import load_signing_key as fake_load_signing_key
 from fake_autopilot.testing import free_udp_port
 from mission_ctrl.link import GroundLink, LinkError, action
-from mission_ctrl.link.signing import SigningKeyError, load_signing_key
+from mission_ctrl.link.signing import SigningKeyError, load_signing_key, sign_outgoing
 from mission_ctrl.plans import GeoPoint, search_mission
 from mission_ctrl.plans.transfer import differences, download, upload
 
@@ -122,7 +124,7 @@ def test_load_signing_key_reads_hex_and_passphrase_as_the_fake_does(tmp_path):
         assert load_signing_key(str(f)) == want == fake_load_signing_key(str(f))
     odd = tmp_path / "odd.txt"  # 64 characters, not hex: a passphrase
     odd.write_text("z" * 64)
-    assert load_signing_key(str(odd)) == hashlib.sha256(b"z" * 64) .digest() == fake_load_signing_key(str(odd))
+    assert load_signing_key(str(odd)) == hashlib.sha256(b"z" * 64).digest() == fake_load_signing_key(str(odd))
 
 
 @pytest.mark.parametrize("what", ["missing", "empty", "directory"])
@@ -138,3 +140,41 @@ def test_load_signing_key_refuses_a_bad_file_in_one_line(tmp_path, what):
     assert isinstance(e.value, ValueError)
     assert str(path) in msg and "\n" not in msg
     assert {"missing": "No such file", "empty": "empty", "directory": "directory"}[what] in msg
+
+
+def test_a_watching_ground_station_is_relayed_unchanged_and_commands_only_with_the_key(swarm):
+    v, endpoint = vehicle_sending_to_ground(swarm, KEY)
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.setblocking(False)
+    link = GroundLink([endpoint], team=[SYSID], signing_key=KEY,
+                      forward=f"udpout:127.0.0.1:{gcs.getsockname()[1]}")
+    try:
+        link.wait_heartbeats(5.0)
+        checker = mavlink.MAVLink(None)
+        checker.signing.secret_key = KEY
+        relayed: list = []
+
+        def hear_gcs() -> bool:
+            try:
+                relayed.extend(checker.parse_buffer(gcs.recvfrom(65535)[0]) or [])
+            except BlockingIOError:
+                pass
+            return any(m.get_type() == "HEARTBEAT" for m in relayed)
+
+        link.wait_for(hear_gcs, 3.0, "a vehicle heartbeat at the ground station")
+        assert all(m.get_signed() for m in relayed if m.get_type() != "BAD_DATA")
+        down = ("127.0.0.1", link.transport.forward.local_port)
+        packer = mavlink.MAVLink(None, srcSystem=250, srcComponent=190)
+        arm = mavlink.MAVLink_command_long_message(SYSID, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                                                   0, 1, 0, 0, 0, 0, 0, 0)
+        gcs.sendto(arm.pack(packer), down)  # unsigned: relayed, refused by the vehicle
+        link.wait_for(lambda: v.stats["rx_rejected_unsigned"] >= 1, 3.0, "the vehicle's refusal")
+        assert not v.armed
+        sign_outgoing(packer, KEY)
+        gcs.sendto(arm.pack(packer), down)  # signed by the ground station itself: obeyed
+        link.wait_for(lambda: v.armed, 3.0, "the vehicle armed by the ground station")
+        assert link.counters.forwarded_down == 2
+    finally:
+        link.close()
+        gcs.close()

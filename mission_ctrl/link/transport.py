@@ -22,10 +22,12 @@ Who may speak for a system:
   holds it, so a forger who speaks first or outlasts a silence does win: only a key
   closes that.
 
-A watching ground station (``forward``) is trusted as configured and is not a vehicle:
-the vehicles' frames that passed these checks go up to it as they came (still signed by
-the vehicles), and its frames go down to the vehicles unchanged, never re-signed: a keyed
-vehicle obeys a ground station only if it signs with the same key itself.
+A watching ground station (``forward``) is not a vehicle and the ground does not check
+it: it is the operator's, reached as configured. The vehicles' frames that passed these
+checks go up to it as they came (still signed by the vehicles); its frames go down to the
+vehicles unchanged and are never re-signed with the ground's key, so a keyed vehicle obeys
+a ground station only if that signs with the same key itself (one without the key can
+watch, not command).
 """
 
 from __future__ import annotations
