@@ -22,6 +22,7 @@ from .flavours import flavour_names
 from .link import FaultConfig, load_signing_key, parse_endpoint
 from .models import model_names
 from .services.mission import MissionFaults
+from .services.mission_faults import cli_names as mission_fault_names, parse_spec as parse_mission_fault
 from .swarm import Swarm
 from .vehicle import DEFAULT_HOME, VehicleConfig
 
@@ -82,11 +83,11 @@ def _outage(text: str) -> tuple[float, float]:
 
 
 def _mission_fault(text: str) -> str:
-    name = text.replace("-", "_")
-    if name not in MissionFaults.NAMES:
-        raise argparse.ArgumentTypeError(
-            f"unknown mission fault {text!r} (choose from {', '.join(n.replace('_', '-') for n in MissionFaults.NAMES)})")
-    return name
+    try:
+        parse_mission_fault(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -116,8 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--reorder", type=_prob, default=0.0, help="probability a datagram is held back behind the next")
     f.add_argument("--outage", type=_outage, action="append", default=[], metavar="START:DURATION",
                    help="link dead both ways for DURATION s from simulated time START (repeatable)")
-    f.add_argument("--mission-fault", type=_mission_fault, action="append", default=[],
-                   help="misbehave once in the mission protocol: " + ", ".join(n.replace("_", "-") for n in MissionFaults.NAMES))
+    f.add_argument("--mission-fault", type=_mission_fault, action="append", default=[], metavar="NAME[:N|:always]",
+                   help="misbehave in the mission protocol once (NAME), N times or for good (NAME:always); "
+                        "repeatable; NAME one of " + ", ".join(mission_fault_names()))
     f.add_argument("--seed", type=int, default=None, help="random seed of the fault injection")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing key: 64 hex digits, or a passphrase (SHA-256 of it)")
@@ -150,9 +152,7 @@ def configs_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser)
             parser.error(f"--signing-key: {e}")
     loss_out = args.loss if args.loss_out is None else args.loss_out
     loss_in = args.loss if args.loss_in is None else args.loss_in
-    faults = MissionFaults()
-    for name in args.mission_fault:
-        setattr(faults, name, getattr(faults, name) + 1)
+    faults = MissionFaults.parse(args.mission_fault)
     from .kinematics import Geo
     configs = []
     for i in range(args.count):
@@ -167,7 +167,7 @@ def configs_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser)
                                jitter_ms=args.jitter_ms, duplicate=args.duplicate, reorder=args.reorder,
                                outages=tuple(args.outage),
                                seed=None if args.seed is None else args.seed + i),
-            mission_faults=MissionFaults(**{n: getattr(faults, n) for n in MissionFaults.NAMES})))
+            mission_faults=faults.copy()))
     return configs
 
 

@@ -64,3 +64,4 @@ class VehicleConfig:
         if not 0 <= self.heartbeat_min_wall_s <= 1.0:
             raise ValueError("heartbeat_min_wall_s must be in [0, 1]")
         self.faults.validate()
+        self.mission_faults.validate()

@@ -1,19 +1,23 @@
 """Mission protocol (vehicle side): upload, download, clear, set-current, progress.
 
-Follows https://mavlink.io/en/services/mission.html: mission, fence and rally plans;
-uploads driven by MISSION_REQUEST_INT with the spec's item timeout (250 ms) and up to
-5 retries; a capacity limit (MAV_MISSION_NO_SPACE); validation with the specific
-MAV_MISSION_RESULT; legacy MISSION_ITEM/MISSION_REQUEST accepted. Flavour: ArduPilot
-keeps item 0 as home (overwritten on upload, filled with home on download), PX4 does not.
-:class:`MissionFaults` makes it misbehave the way MockLink can, on purpose.
+Follows https://mavlink.io/en/services/mission.html as PX4 runs it (``mavlink_mission.cpp``):
+mission, fence and rally plans; uploads driven by MISSION_REQUEST_INT, re-requested every
+250 ms and cancelled (MAV_MISSION_OPERATION_CANCELLED) after 5 s without a word from the
+ground; a repeated MISSION_COUNT before item 0 is answered with the request again; a
+repeated earlier item with a request for the one due; a repeated last item, after the
+upload ended, with the final MISSION_ACK again (the ground's answer to a lost ack). A
+MISSION_ACK OPERATION_CANCELLED from the ground ends its upload. Also a capacity limit
+(MAV_MISSION_NO_SPACE); validation with the specific MAV_MISSION_RESULT; legacy
+MISSION_ITEM/MISSION_REQUEST accepted. Flavour: ArduPilot keeps item 0 as home
+(overwritten on upload, filled with home on download), PX4 does not.
+:class:`~.mission_faults.MissionFaults` makes it misbehave the way MockLink can, on purpose.
 """
 
 from __future__ import annotations
 
-import math
 import time
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from coopsearch_dialect import mavlink as mav
@@ -21,65 +25,15 @@ from coopsearch_dialect import mavlink as mav
 from .. import flavours as fl
 from ..navigation import MissionItem
 from . import Service
+from .mission_faults import ALWAYS, DOWNLOAD_REQUEST, UPLOAD_REQUEST, MissionFaults
+from .mission_rules import COMMANDS, MISSION_COMMANDS, TYPES, decode_item, validate_item
 
-ITEM_TIMEOUT_S = 0.25
-ACK_TIMEOUT_S = 1.5
-MAX_RETRIES = 5
+__all__ = ["MissionService", "MissionFaults", "ALWAYS", "COMMANDS", "MISSION_COMMANDS"]
+
+ITEM_TIMEOUT_S = 0.25  # re-request an item not received (PX4 MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT)
+PROTOCOL_TIMEOUT_S = 5.0  # give an upload up after this long without a message from the ground
 
 MT = mav
-TYPES = (MT.MAV_MISSION_TYPE_MISSION, MT.MAV_MISSION_TYPE_FENCE, MT.MAV_MISSION_TYPE_RALLY)
-GLOBAL_FRAMES = {MT.MAV_FRAME_GLOBAL, MT.MAV_FRAME_GLOBAL_RELATIVE_ALT, MT.MAV_FRAME_GLOBAL_INT,
-                 MT.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MT.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-                 MT.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
-FRAMES = GLOBAL_FRAMES | {MT.MAV_FRAME_MISSION}
-POSITIONAL = {MT.MAV_CMD_NAV_WAYPOINT, MT.MAV_CMD_NAV_LOITER_UNLIM, MT.MAV_CMD_NAV_LOITER_TURNS,
-              MT.MAV_CMD_NAV_LOITER_TIME, MT.MAV_CMD_NAV_LAND, MT.MAV_CMD_NAV_TAKEOFF,
-              MT.MAV_CMD_NAV_LOITER_TO_ALT, MT.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT,
-              MT.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, MT.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-              MT.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, MT.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-              MT.MAV_CMD_NAV_FENCE_RETURN_POINT, MT.MAV_CMD_NAV_RALLY_POINT}
-MISSION_COMMANDS = {MT.MAV_CMD_NAV_WAYPOINT, MT.MAV_CMD_NAV_LOITER_UNLIM, MT.MAV_CMD_NAV_LOITER_TURNS,
-                    MT.MAV_CMD_NAV_LOITER_TIME, MT.MAV_CMD_NAV_RETURN_TO_LAUNCH, MT.MAV_CMD_NAV_LAND,
-                    MT.MAV_CMD_NAV_TAKEOFF, MT.MAV_CMD_NAV_LOITER_TO_ALT,
-                    MT.MAV_CMD_NAV_CONTINUE_AND_CHANGE_ALT, MT.MAV_CMD_NAV_DELAY,
-                    MT.MAV_CMD_DO_CHANGE_SPEED, MT.MAV_CMD_DO_JUMP, MT.MAV_CMD_DO_SET_HOME,
-                    MT.MAV_CMD_DO_SET_ROI, MT.MAV_CMD_DO_SET_ROI_LOCATION, MT.MAV_CMD_DO_SET_ROI_NONE,
-                    MT.MAV_CMD_DO_MOUNT_CONTROL, MT.MAV_CMD_DO_DIGICAM_CONTROL,
-                    MT.MAV_CMD_DO_SET_CAM_TRIGG_DIST, MT.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
-                    MT.MAV_CMD_IMAGE_START_CAPTURE, MT.MAV_CMD_IMAGE_STOP_CAPTURE,
-                    MT.MAV_CMD_CONDITION_DELAY, MT.MAV_CMD_CONDITION_YAW, MT.MAV_CMD_DO_VTOL_TRANSITION,
-                    MT.MAV_CMD_DO_SET_SERVO, MT.MAV_CMD_DO_LAND_START}
-FENCE_COMMANDS = {MT.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, MT.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-                  MT.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, MT.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-                  MT.MAV_CMD_NAV_FENCE_RETURN_POINT}
-RALLY_COMMANDS = {MT.MAV_CMD_NAV_RALLY_POINT}
-COMMANDS = {MT.MAV_MISSION_TYPE_MISSION: MISSION_COMMANDS, MT.MAV_MISSION_TYPE_FENCE: FENCE_COMMANDS,
-            MT.MAV_MISSION_TYPE_RALLY: RALLY_COMMANDS}
-
-
-@dataclass
-class MissionFaults:
-    """Deliberate protocol misbehaviour; each counter fires that many times, then stops.
-
-    ``no_answer_item0``: on download, ignore the ground's request for item 0.
-    ``no_request_item0``: on upload, do not answer MISSION_COUNT (the ground must resend it).
-    ``nack_upload``: end an upload with MISSION_ACK MAV_MISSION_ERROR (nothing stored).
-    ``drop_final_ack``: store an upload but do not send its final MISSION_ACK.
-    """
-
-    no_answer_item0: int = 0
-    no_request_item0: int = 0
-    nack_upload: int = 0
-    drop_final_ack: int = 0
-
-    NAMES = ("no_answer_item0", "no_request_item0", "nack_upload", "drop_final_ack")
-
-    def take(self, name: str) -> bool:
-        n = getattr(self, name)
-        if n > 0:
-            setattr(self, name, n - 1)
-            return True
-        return False
 
 
 @dataclass
@@ -88,8 +42,18 @@ class _Upload:
     count: int
     partner: tuple[int, int]
     items: list[MissionItem] = field(default_factory=list)
-    deadline: float = 0.0
-    retries: int = 0
+    deadline: float = 0.0  # next re-request (wall clock)
+    heard: float = 0.0  # last message of this upload from the ground (wall clock)
+
+
+@dataclass
+class _Ended:
+    """The last upload that ended after its last item: a repeat of that item gets ``result``."""
+
+    mission_type: int
+    count: int
+    partner: tuple[int, int]
+    result: int
 
 
 class MissionService(Service):
@@ -99,7 +63,8 @@ class MissionService(Service):
         super().__init__(vehicle)
         self.plans: dict[int, list[MissionItem]] = {t: [] for t in TYPES}
         self.upload: _Upload | None = None
-        self.faults: MissionFaults = vehicle.config.mission_faults
+        self.ended: _Ended | None = None
+        self.faults: MissionFaults = vehicle.config.mission_faults.copy()  # counters per vehicle
         self.capacity = {MT.MAV_MISSION_TYPE_MISSION: vehicle.flavour.mission_capacity,
                          MT.MAV_MISSION_TYPE_FENCE: vehicle.flavour.fence_capacity,
                          MT.MAV_MISSION_TYPE_RALLY: vehicle.flavour.rally_capacity}
@@ -178,19 +143,39 @@ class MissionService(Service):
     def _mtype(msg: Any) -> int:
         return getattr(msg, "mission_type", 0) or 0
 
+    def _fault(self, name: str) -> bool:
+        if self.faults.take(name):
+            self.v.stats[f"fault_{name}"] += 1
+            return True
+        return False
+
     def _request(self, up: _Upload) -> None:
+        """Ask for the item due (or misbehave as a fault says)."""
         seq = len(up.items)
-        self.send(MT.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], seq, up.mission_type))
         up.deadline = time.monotonic() + ITEM_TIMEOUT_S
+        fault = self.faults.fire(seq, (("early_ack",) if seq == up.count - 1 else ()) + UPLOAD_REQUEST)
+        if fault is not None:
+            self.v.stats[f"fault_{fault}"] += 1
+            if fault.startswith("no_"):
+                return
+            if fault.startswith("wrong_"):
+                seq += 1
+            else:  # an ack instead of the request: the upload ends here
+                self.upload = None
+                ok = fault == "early_ack"
+                self._ack(up.partner, MT.MAV_MISSION_ACCEPTED if ok else MT.MAV_MISSION_ERROR, up.mission_type)
+                return
+        self.send(MT.MAVLink_mission_request_int_message(up.partner[0], up.partner[1], seq, up.mission_type))
 
     # -- upload ---------------------------------------------------------------------------
     def on_count(self, m: Any) -> None:
         partner = (m.get_srcSystem(), m.get_srcComponent())
         mtype = self._mtype(m)
+        up = self.upload
         if mtype not in TYPES:
             self._ack(partner, MT.MAV_MISSION_UNSUPPORTED, mtype)
             return
-        if self.upload is not None and self.upload.partner != partner:
+        if up is not None and up.partner != partner:
             self._ack(partner, MT.MAV_MISSION_DENIED, mtype)  # busy with another ground station
             return
         if m.count > self.capacity[mtype]:
@@ -202,59 +187,36 @@ class MissionService(Service):
             self._clear(mtype)
             self._ack(partner, MT.MAV_MISSION_ACCEPTED, mtype)
             return
-        if self.faults.take("no_request_item0"):
-            self.v.stats["fault_no_request_item0"] += 1
+        if up is not None and (up.mission_type, up.count, up.items) == (mtype, m.count, []):
+            up.heard = time.monotonic()  # our request for item 0 was lost: ask again (PX4)
+            self.v.stats["mission_count_repeated"] += 1
+            self._request(up)
             return
-        self.upload = _Upload(mtype, m.count, partner)
+        self.upload = None
+        if self._fault("no_request_item0"):
+            return
+        self.ended = None
+        self.upload = _Upload(mtype, m.count, partner, heard=time.monotonic())
         self._request(self.upload)
-
-    def _decode_item(self, m: Any) -> MissionItem:
-        if m.get_type() == "MISSION_ITEM":
-            ok = math.isfinite(m.x) and math.isfinite(m.y)
-            x = int(round(m.x * 1e7)) if ok and abs(m.x) < 1000 else (2**31 - 1)
-            y = int(round(m.y * 1e7)) if ok and abs(m.y) < 1000 else (2**31 - 1)
-            if m.frame == MT.MAV_FRAME_MISSION:
-                x, y = 0, 0
-        else:
-            x, y = m.x, m.y
-        return MissionItem(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1, m.param2,
-                           m.param3, m.param4, x, y, m.z, self._mtype(m))
 
     def validate(self, it: MissionItem, mtype: int) -> int:
         """MAV_MISSION_RESULT for one item (ACCEPTED if it can be stored)."""
-        if self.v.flavour.item0_is_home and mtype == MT.MAV_MISSION_TYPE_MISSION and it.seq == 0:
-            return MT.MAV_MISSION_ACCEPTED  # overwritten with home anyway
-        if it.command not in COMMANDS[mtype]:
-            return MT.MAV_MISSION_UNSUPPORTED
-        if it.frame not in FRAMES:
-            return MT.MAV_MISSION_UNSUPPORTED_FRAME
-        if it.command in POSITIONAL and it.frame in GLOBAL_FRAMES:
-            if not (-900_000_000 <= it.x <= 900_000_000):
-                return MT.MAV_MISSION_INVALID_PARAM5_X
-            if not (-1_800_000_000 <= it.y <= 1_800_000_000):
-                return MT.MAV_MISSION_INVALID_PARAM6_Y
-            if not math.isfinite(it.z) or abs(it.z) > 100_000:
-                return MT.MAV_MISSION_INVALID_PARAM7
-        for i, p in enumerate((it.param1, it.param2, it.param3, it.param4)):
-            if math.isinf(p):
-                return MT.MAV_MISSION_INVALID_PARAM1 + i
-        if it.command == MT.MAV_CMD_DO_JUMP and not math.isfinite(it.param1):
-            return MT.MAV_MISSION_INVALID_PARAM1
-        return MT.MAV_MISSION_ACCEPTED
+        return validate_item(it, mtype, self.v.flavour.item0_is_home)
 
     def on_item(self, m: Any) -> None:
         up = self.upload
         partner = (m.get_srcSystem(), m.get_srcComponent())
         if up is None or partner != up.partner or self._mtype(m) != up.mission_type:
-            self.v.stats["mission_item_unexpected"] += 1
+            self._after_upload(m, partner)
             return
+        up.heard = time.monotonic()
         expected = len(up.items)
         if m.seq != expected:
-            # out of sequence: a late duplicate or a skipped item; ask again for the one we need
-            self.v.stats["mission_item_out_of_sequence"] += 1
+            # a repeat (our request was lost, or a late copy) or a skip: ask for the one due
+            self.v.stats["mission_item_repeated" if m.seq < expected else "mission_item_out_of_sequence"] += 1
             self._request(up)
             return
-        it = self._decode_item(m)
+        it = decode_item(m, self._mtype(m))
         result = self.validate(it, up.mission_type)
         if result != MT.MAV_MISSION_ACCEPTED:
             self.v.stats["mission_item_rejected"] += 1
@@ -262,19 +224,38 @@ class MissionService(Service):
             self._ack(partner, result, up.mission_type)
             return
         up.items.append(it)
-        up.retries = 0
         if len(up.items) < up.count:
             self._request(up)
             return
+        self._complete(up)
+
+    def _complete(self, up: _Upload) -> None:
+        """Every item is in: store the plan and send the final MISSION_ACK (faults permitting)."""
         self.upload = None
-        if self.faults.take("nack_upload"):
-            self._ack(partner, MT.MAV_MISSION_ERROR, up.mission_type)
+        if self._fault("nack_upload"):
+            self.ended = _Ended(up.mission_type, up.count, up.partner, MT.MAV_MISSION_ERROR)
+            self._ack(up.partner, MT.MAV_MISSION_ERROR, up.mission_type)
             return
         self._store(up.mission_type, up.items)
-        if self.faults.take("drop_final_ack"):
+        self.ended = _Ended(up.mission_type, up.count, up.partner, MT.MAV_MISSION_ACCEPTED)
+        if self._fault("nack_final_resend"):
+            self.ended.result = MT.MAV_MISSION_ERROR
+            return
+        if self._fault("drop_final_ack"):
+            return
+        self._ack(up.partner, MT.MAV_MISSION_ACCEPTED, up.mission_type)
+
+    def _after_upload(self, m: Any, partner: tuple[int, int]) -> None:
+        """An item outside an upload: the last one again (its ack was lost) is acked again."""
+        e = self.ended
+        if e is None or (partner, self._mtype(m), m.seq) != (e.partner, e.mission_type, e.count - 1):
+            self.v.stats["mission_item_unexpected"] += 1
+            return
+        self.v.stats["mission_final_item_repeated"] += 1
+        if e.result == MT.MAV_MISSION_ACCEPTED and self.faults.drop_final_ack == ALWAYS:
             self.v.stats["fault_drop_final_ack"] += 1
             return
-        self._ack(partner, MT.MAV_MISSION_ACCEPTED, up.mission_type)
+        self._ack(partner, e.result, e.mission_type)
 
     def _store(self, mtype: int, items: list[MissionItem]) -> None:
         for i, it in enumerate(items):
@@ -298,12 +279,11 @@ class MissionService(Service):
         up = self.upload
         if up is None or now < up.deadline:
             return
-        if up.retries >= MAX_RETRIES:
+        if now - up.heard >= PROTOCOL_TIMEOUT_S:
             self.upload = None
             self.v.stats["mission_upload_timeout"] += 1
             self._ack(up.partner, MT.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
             return
-        up.retries += 1
         self.v.stats["mission_request_retry"] += 1
         self._request(up)
 
@@ -313,6 +293,8 @@ class MissionService(Service):
         mtype = self._mtype(m)
         if mtype not in TYPES:
             self._ack(partner, MT.MAV_MISSION_UNSUPPORTED, mtype)
+            return
+        if self._fault("no_count"):
             return
         if mtype == MT.MAV_MISSION_TYPE_MISSION and self.v.flavour.item0_is_home:
             self.plans[mtype][0] = self._home_item()
@@ -329,11 +311,19 @@ class MissionService(Service):
             self.v.stats["mission_request_out_of_range"] += 1
             self._ack(partner, MT.MAV_MISSION_INVALID_SEQUENCE, mtype)
             return
-        if m.seq == 0 and self.faults.take("no_answer_item0"):
-            self.v.stats["fault_no_answer_item0"] += 1
-            return
-        it = items[m.seq]
-        cur = 1 if (mtype == MT.MAV_MISSION_TYPE_MISSION and m.seq == self.v.navigator.current) else 0
+        seq, fault = m.seq, self.faults.fire(m.seq, DOWNLOAD_REQUEST)
+        if fault is not None:
+            self.v.stats[f"fault_{fault}"] += 1
+            if fault.startswith("nack_"):
+                self._ack(partner, MT.MAV_MISSION_ERROR, mtype)
+            if not fault.startswith("wrong_"):
+                return
+            seq += 1
+        self._send_item(partner, m, items[seq] if seq < len(items) else replace(items[m.seq], seq=seq))
+
+    def _send_item(self, partner: tuple[int, int], m: Any, it: MissionItem) -> None:
+        mtype = self._mtype(m)
+        cur = 1 if (mtype == MT.MAV_MISSION_TYPE_MISSION and it.seq == self.v.navigator.current) else 0
         if m.get_type() == "MISSION_REQUEST":
             self.send(MT.MAVLink_mission_item_message(
                 partner[0], partner[1], it.seq, it.frame, it.command, cur, it.autocontinue, it.param1,
@@ -363,3 +353,8 @@ class MissionService(Service):
 
     def on_ack(self, m: Any) -> None:
         self.v.stats["mission_ack_received"] += 1
+        up = self.upload
+        if (up is not None and m.type == MT.MAV_MISSION_OPERATION_CANCELLED
+                and (m.get_srcSystem(), m.get_srcComponent(), self._mtype(m)) == (*up.partner, up.mission_type)):
+            self.upload = None  # the ground gave the upload up
+            self.v.stats["mission_upload_cancelled"] += 1

@@ -3,12 +3,18 @@
 A plan file's items become MISSION_ITEM_INT messages in the vehicle's numbering (home as
 item 0 for ArduPilot, not for PX4, from the vehicle's own heartbeat); an upload counts only
 when the vehicle acknowledged it and a download reads the same items back.
+
+A transfer that failed in a way a second try may mend (the transaction's ``retryable``:
+an error the vehicle calls transient, MAV_MISSION_ERROR, OPERATION_CANCELLED or
+INVALID_SEQUENCE, or a broken sequence: a jump, an early ack) is run once more, as an
+operator would press "upload" again; a vehicle that does not answer, or refuses an item,
+fails at once. The error is one line naming the vehicle and what went wrong.
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from coopsearch_dialect import mavlink
 
@@ -19,6 +25,7 @@ from .model import GeoPoint, Plan
 
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
 RALLY = mavlink.MAV_MISSION_TYPE_RALLY
+ATTEMPTS = 2  # tries of one transfer whose failure was retryable
 
 
 def to_wire(items: Sequence[MissionItem]) -> list[Any]:
@@ -56,22 +63,46 @@ def vehicle_uses_home(link: GroundLink, sysid: int) -> bool:
     return f.item0_is_home
 
 
+def run_transfer(link: GroundLink, make: Callable[[], Any], timeout: float = 60.0,
+                 attempts: int = ATTEMPTS) -> Any:
+    """Run the transaction ``make()`` builds; again (up to ``attempts`` in all) while it
+    fails retryably. LinkError (one line, naming the vehicle) when it does not succeed."""
+    for attempt in range(1, attempts + 1):
+        tx = make()
+        try:
+            return link.run_one(tx, timeout)
+        except LinkError as e:
+            if attempt == attempts or not getattr(tx, "retryable", False):
+                raise LinkError(f"{e} (all {attempt} tries failed)" if attempt > 1 else str(e)) from None
+
+
 def upload(link: GroundLink, sysid: int, plan: Plan, fence: bool = False,
            timeout: float = 60.0) -> list[MissionItem]:
     """Write the plan's mission (and, with ``fence``, its geofence and rally points)."""
     with_home = vehicle_uses_home(link, sysid)
     items = plan.vehicle_items(with_home)
-    link.run_one(UploadTx(sysid, to_wire(items)), timeout)
+    upload_items(link, sysid, to_wire(items), timeout=timeout)
     if fence:
-        link.run_one(UploadTx(sysid, to_wire(plan.fence_items()), FENCE), timeout)
-        link.run_one(UploadTx(sysid, to_wire(plan.rally_items()), RALLY), timeout)
+        upload_items(link, sysid, to_wire(plan.fence_items()), FENCE, timeout)
+        upload_items(link, sysid, to_wire(plan.rally_items()), RALLY, timeout)
     return items
+
+
+def upload_items(link: GroundLink, sysid: int, wire: Sequence[Any], mission_type: int = 0,
+                 timeout: float = 60.0) -> None:
+    """Write MISSION_ITEM_INT messages (seq 0..n-1) as one plan of ``mission_type``."""
+    run_transfer(link, lambda: UploadTx(sysid, wire, mission_type), timeout)
+
+
+def download_items(link: GroundLink, sysid: int, mission_type: int = 0, timeout: float = 60.0) -> list[Any]:
+    """The vehicle's plan of ``mission_type`` as MISSION_ITEM_INT messages."""
+    return run_transfer(link, lambda: DownloadTx(sysid, mission_type), timeout)
 
 
 def download(link: GroundLink, sysid: int, timeout: float = 60.0, **plan_kwargs) -> Plan:
     """Read the vehicle's mission back as a plan."""
     with_home = vehicle_uses_home(link, sysid)
-    items = from_wire(link.run_one(DownloadTx(sysid), timeout))
+    items = from_wire(download_items(link, sysid, timeout=timeout))
     v = link.vehicles[sysid]
     if v.vehicle_type is not None:
         plan_kwargs.setdefault("vehicle_type", v.vehicle_type)

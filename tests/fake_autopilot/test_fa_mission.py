@@ -7,7 +7,10 @@ import time
 import pytest
 
 from coopsearch_dialect import mavlink as mav
-from fake_autopilot import MissionFaults
+from fake_autopilot import MissionFaults, VehicleConfig
+from fake_autopilot.cli import build_parser, configs_from_args
+from fake_autopilot.services import mission as mission_service
+from fake_autopilot.services.mission_faults import ALWAYS
 from fake_autopilot.testing import NAN, download, item, upload
 
 M = mav
@@ -118,7 +121,9 @@ def test_fence_and_rally_plans_are_separate(ground, make_vehicle):
     assert upload(ground, v.sysid, wrong, M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_UNSUPPORTED
 
 
-def test_unanswered_requests_are_retried_five_times_then_cancelled(ground, make_vehicle):
+def test_unanswered_requests_are_repeated_every_250_ms_until_the_ground_is_silent_then_cancelled(
+        ground, make_vehicle, monkeypatch):
+    monkeypatch.setattr(mission_service, "PROTOCOL_TIMEOUT_S", 1.5)  # PX4: 5 s; shorter to keep this quick
     v = make_vehicle(autopilot="px4")
     ground.drain()
     t0 = time.monotonic()
@@ -128,7 +133,64 @@ def test_unanswered_requests_are_retried_five_times_then_cancelled(ground, make_
     requests = [m for m in ground.seen if m.get_type() == "MISSION_REQUEST_INT"]
     assert len(requests) == 6 and all(r.seq == 0 for r in requests)
     assert ack.type == M.MAV_MISSION_OPERATION_CANCELLED
-    assert 1.2 <= elapsed <= 3.0  # six 250 ms item timeouts
+    assert 1.4 <= elapsed <= 3.0  # 1.5 s without a word from the ground
+
+
+def _start_upload(ground, v, items, upto):
+    """Send MISSION_COUNT and items 0..upto-1 as requested; returns the next request."""
+    ground.drain()
+    ground.mav.mission_count_send(v.sysid, 1, len(items), 0)
+    for seq in range(upto + 1):
+        r = ground.wait("MISSION_REQUEST_INT", dt=0.0)
+        assert r.seq == seq
+        if seq < upto:
+            _send_item(ground, v, items, seq)
+    return r
+
+
+def _send_item(ground, v, items, seq):
+    it = items[seq]
+    it.seq, it.target_system = seq, v.sysid
+    ground.mav.send(it)
+
+
+def test_repeated_final_item_is_acknowledged_again(ground, make_vehicle):
+    v = make_vehicle(autopilot="px4")
+    items = square(v)
+    assert upload(ground, v.sysid, items).type == M.MAV_MISSION_ACCEPTED
+    for _ in range(2):  # the ground did not hear the ack: it sends the last item again
+        _send_item(ground, v, items, len(items) - 1)
+        assert ground.wait("MISSION_ACK", dt=0.0).type == M.MAV_MISSION_ACCEPTED
+    assert v.stats["mission_final_item_repeated"] == 2 and v.stats["missions_stored"] == 1
+    _send_item(ground, v, items, 1)  # not the last item: nothing to answer
+    assert ground.wait("MISSION_ACK", timeout=0.3, dt=0.0) is None
+    assert v.stats["mission_item_unexpected"] == 1
+
+
+def test_repeated_earlier_item_is_answered_with_the_request_for_the_item_due(ground, make_vehicle):
+    v = make_vehicle(autopilot="px4")
+    items = square(v)
+    _start_upload(ground, v, items, 3)
+    _send_item(ground, v, items, 1)
+    assert ground.wait("MISSION_REQUEST_INT", dt=0.0).seq == 3
+    assert v.stats["mission_item_repeated"] == 1 and v.stats["mission_item_out_of_sequence"] == 0
+
+
+def test_repeated_count_before_item_0_is_answered_with_the_request_again(ground, make_vehicle):
+    v = make_vehicle(autopilot="px4")
+    items = square(v)
+    _start_upload(ground, v, items, 0)
+    ground.mav.mission_count_send(v.sysid, 1, len(items), 0)
+    assert ground.wait("MISSION_REQUEST_INT", dt=0.0).seq == 0
+    assert v.stats["mission_count_repeated"] == 1
+
+
+def test_cancel_from_the_ground_ends_the_upload(ground, make_vehicle):
+    v = make_vehicle(autopilot="px4")
+    _start_upload(ground, v, square(v), 2)
+    ground.mav.mission_ack_send(v.sysid, 1, M.MAV_MISSION_OPERATION_CANCELLED, 0)
+    assert ground.wait("MISSION_REQUEST_INT", timeout=0.6, dt=0.0) is None
+    assert v.mission.upload is None and v.stats["mission_upload_cancelled"] == 1
 
 
 def test_out_of_sequence_item_is_answered_with_request_for_the_expected_one(ground, make_vehicle):
@@ -173,7 +235,7 @@ def test_legacy_mission_item_and_request_are_served(ground, make_vehicle):
     assert abs(it.x - 47.4) < 1e-5 and it.z == 20
 
 
-@pytest.mark.parametrize("fault", MissionFaults.NAMES)
+@pytest.mark.parametrize("fault", ["no_answer_item0", "no_request_item0", "nack_upload", "drop_final_ack"])
 def test_mission_faults_fire_once_then_the_protocol_recovers(ground, make_vehicle, fault):
     v = make_vehicle(autopilot="px4", mission_faults=MissionFaults(**{fault: 1}))
     items = square(v)
@@ -191,6 +253,37 @@ def test_mission_faults_fire_once_then_the_protocol_recovers(ground, make_vehicl
     elif fault == "drop_final_ack":
         assert first is None and len(download(ground, v.sysid)) == len(items)
     assert upload(ground, v.sysid, items).type == M.MAV_MISSION_ACCEPTED
+
+
+@pytest.mark.parametrize("times", [2, ALWAYS])
+def test_a_fault_fires_as_often_as_asked(ground, make_vehicle, times):
+    v = make_vehicle(autopilot="px4", mission_faults=MissionFaults(nack_upload=times))
+    results = [upload(ground, v.sysid, square(v)).type for _ in range(3)]
+    bad = M.MAV_MISSION_ERROR
+    assert results == ([bad, bad, M.MAV_MISSION_ACCEPTED] if times == 2 else [bad] * 3)
+    assert v.stats["fault_nack_upload"] == (2 if times == 2 else 3)
+
+
+def test_fault_words_name_once_a_count_or_always():
+    f = MissionFaults.parse(["drop-final-ack", "drop_final_ack", "no-count:3", "nack-item1:always"])
+    assert (f.drop_final_ack, f.no_count, f.nack_item1) == (2, 3, ALWAYS)
+    assert f.active() == ["drop_final_ack", "no_count", "nack_item1"]
+    assert [f.take("nack_item1") for _ in range(3)] == [True] * 3 and f.nack_item1 == ALWAYS
+    for bad, words in (("explode", "unknown mission fault"), ("no-count:0", "count >= 1 or 'always'"),
+                       ("no-count:often", "count >= 1 or 'always'")):
+        with pytest.raises(ValueError, match=words):
+            MissionFaults.parse([bad])
+    with pytest.raises(ValueError, match="mission fault no_count"):
+        VehicleConfig(mission_faults=MissionFaults(no_count=-5)).validate()
+
+
+def test_the_command_line_gives_each_vehicle_its_own_faults():
+    parser = build_parser()
+    args = parser.parse_args(["--count", "2", "--mission-fault", "drop-final-ack:always",
+                              "--mission-fault", "no-count", "--mission-fault", "no-count"])
+    a, b = (c.mission_faults for c in configs_from_args(args, parser))
+    assert a == b == MissionFaults(drop_final_ack=ALWAYS, no_count=2) and a is not b
+    assert "NAME:always" in parser.format_help() and "early-ack" in parser.format_help()
 
 
 def _reached(ground):
