@@ -72,6 +72,26 @@ def _positive(text: str) -> float:
     return v
 
 
+MAX_SPEEDUP = 1000.0  # a process keeps pace to about 100x with 20 copters (README)
+
+
+def _speedup(text: str) -> float:
+    v = _positive(text)
+    if v > MAX_SPEEDUP:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_SPEEDUP:g}, got {text}")
+    return v
+
+
+def _heading(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not -360.0 <= v <= 360.0:  # also refuses nan and inf
+        raise argparse.ArgumentTypeError(f"must be in [-360, 360] degrees, got {text}")
+    return v
+
+
 def _outage(text: str) -> tuple[float, float]:
     try:
         start, dur = (float(x) for x in text.split(":"))
@@ -97,9 +117,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vehicle", choices=model_names(), default="copter")
     p.add_argument("--connect", default="udpout:127.0.0.1:14540",
                    help="udpout:HOST:PORT (send to a ground station) or udpin:HOST:PORT (listen)")
-    p.add_argument("--speedup", type=_positive, default=1.0, help="simulated seconds per wall second")
+    p.add_argument("--speedup", type=_speedup, default=1.0,
+                   help=f"simulated seconds per wall second, 0 < X <= {MAX_SPEEDUP:g}")
     p.add_argument("--home", type=_home, default=DEFAULT_HOME, help="LAT,LON,ALT of home (ALT AMSL, m)")
-    p.add_argument("--heading", type=float, default=0.0, help="initial heading, degrees")
+    p.add_argument("--heading", type=_heading, default=0.0, help="initial heading, degrees in [-360, 360]")
     p.add_argument("--count", type=int, default=1, help="number of vehicles (sysid S+i on port P+i)")
     p.add_argument("--port-step", type=int, default=1,
                    help="vehicle i uses port P+i*STEP (0: all udpout to one port, e.g. one MAVSDK or QGC)")

@@ -8,6 +8,11 @@ lockstep world is paused between steps). Simulated time advances
   thread does the physics, under the swarm lock), or
 * **free-running**: in the I/O thread, at ``speedup`` times wall-clock time.
 
+A free-running clock advances at most ``MAX_ROUND_SIM_S`` simulated seconds (and at most
+``MAX_LAG_WALL_S`` of wall time's worth) per round of the I/O thread: when the physics
+cannot keep pace the clock falls behind instead of piling up work, so that the thread still
+serves the links and stops promptly at any speedup.
+
 Per-tick callbacks (:meth:`Swarm.on_tick`) run after every physics sub-step with the
 swarm lock held; they are where a world model decides scans and kills.
 """
@@ -28,6 +33,8 @@ from .vehicle import Vehicle, VehicleConfig
 log = logging.getLogger(__name__)
 
 TickCallback = Callable[["Swarm", float], None]
+MAX_ROUND_SIM_S = 30.0  # simulated seconds per round: 300 physics sub-steps of 0.1 s
+MAX_LAG_WALL_S = 0.5  # wall seconds of lag caught up in one round; more is dropped
 
 
 class Swarm:
@@ -162,6 +169,10 @@ class Swarm:
             for cb in self._callbacks:
                 cb(self, sub)
 
+    def _round_dt(self, wall: float) -> float:
+        """Simulated seconds one free-running round advances after ``wall`` seconds."""
+        return min(min(wall, MAX_LAG_WALL_S) * self.speedup, MAX_ROUND_SIM_S)
+
     def _wake(self) -> None:
         try:
             self._wake_w.send(b"x")
@@ -199,7 +210,7 @@ class Swarm:
                             v.stats["internal_error"] += 1
                             log.exception("vehicle %d: error while serving its link", v.sysid)
                     if not self.lockstep and now >= next_tick:
-                        self._advance((now - last) * self.speedup)
+                        self._advance(self._round_dt(now - last))
                         last = now
                         next_tick = max(next_tick + self.tick_period, now)
                     self.served.notify_all()

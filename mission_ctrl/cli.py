@@ -11,6 +11,7 @@ with one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -18,7 +19,7 @@ from typing import Callable, Sequence
 from .config import ConfigError
 from .link.base import LinkError
 from .link.flavours import FlavourError
-from .link.transport import EndpointError
+from .link.transport import EndpointError, parse_endpoint
 
 EXIT_USAGE = 2
 
@@ -27,31 +28,79 @@ class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
-def probability(text: str) -> float:
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error (``PROG: error: ...``) and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        prog = self.prog.split()[0]  # "coopsearch run" -> "coopsearch"
+        self.exit(EXIT_USAGE, f"{prog}: error: {message}\n")
+
+
+def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+           hi_open: bool = False, why: str = "") -> Callable[[str], float]:
+    """An argparse type: a finite number in the interval [lo, hi] (open ends if asked)."""
+    lo_s = "" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
+    hi_s = "" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
+    rule = f"must be in {lo_s}, {hi_s}" if lo is not None and hi is not None else (
+        f"must be {'>' if lo_open else '>='} {lo:g}" if lo is not None else
+        f"must be {'<' if hi_open else '<='} {hi:g}")
+    rule += f" ({why})" if why else ""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        ok = math.isfinite(v)
+        if ok and lo is not None:
+            ok = v > lo if lo_open else v >= lo
+        if ok and hi is not None:
+            ok = v < hi if hi_open else v <= hi
+        if not ok:
+            raise argparse.ArgumentTypeError(f"{text}: {rule}")
+        return v
+    return parse
+
+
+def integer(lo: int, hi: int, why: str = "") -> Callable[[str], int]:
+    """An argparse type: an integer in lo..hi."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{text}: must be in {lo}..{hi}"
+                                             + (f" ({why})" if why else ""))
+        return v
+    return parse
+
+
+probability = number(0.0, 1.0, hi_open=True)
+nonnegative = number(0.0)
+positive = number(0.0, lo_open=True)
+MAX_TIMEOUT_S = 3600.0
+sysid = integer(1, 255, "a MAVLink system id")
+
+
+def path_arg(text: str) -> Path:
+    """An argparse type: a path, not empty (``''`` would silently mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path (give a folder or file name; '.' for here)")
+    return Path(text)
+
+
+def endpoint(text: str) -> str:
+    """An argparse type: a ``udpin:HOST:PORT`` or ``udpout:HOST:PORT`` string, checked."""
     try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0.0 <= v < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1): {text}")
-    return v
+        parse_endpoint(text)
+    except EndpointError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
 
 
-def nonnegative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not v >= 0.0:
-        raise argparse.ArgumentTypeError(f"must be >= 0: {text}")
-    return v
-
-
-def positive(text: str) -> float:
-    v = nonnegative(text)
-    if v == 0.0:
-        raise argparse.ArgumentTypeError("must be > 0")
-    return v
+class TransferFailed(Exception):
+    """A mission transfer that did not complete: one line, exit status 1."""
 
 
 def _vehicle_link(args: argparse.Namespace):
@@ -66,6 +115,20 @@ def _vehicle_link(args: argparse.Namespace):
     return link
 
 
+def check_writable_folder(folder: Path, option: str) -> None:
+    """Refuse (CliError) a folder that is not one, or where a file cannot be created."""
+    import tempfile
+
+    if not folder.is_dir():
+        raise CliError(f"{option} {folder}: not a folder" if folder.exists()
+                       else f"{option} {folder}: no such folder")
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".coopsearch-", suffix=".tmp"):
+            pass
+    except OSError as e:
+        raise CliError(f"{option} {folder}: cannot write there ({e.strerror or e})") from None
+
+
 def cmd_upload(args: argparse.Namespace) -> int:
     from .plans import PlanFormatError, read_mission_file
     from .plans.transfer import differences, download, upload
@@ -76,15 +139,22 @@ def cmd_upload(args: argparse.Namespace) -> int:
         raise CliError(str(e)) from None
     except OSError as e:
         raise CliError(f"{args.file}: {e.strerror or e}") from None
-    with _vehicle_link(args) as link:
-        sent = upload(link, args.sysid, plan, fence=args.fence)
-        print(f"vehicle {args.sysid}: {len(sent)} items accepted")
-        with_home = link.vehicles[args.sysid].flavour.item0_is_home
-        back = download(link, args.sysid).vehicle_items(with_home)
-        diff = differences(sent, back, with_home)
+    if not plan.items:  # an empty upload is how the protocol clears a mission
+        raise CliError(f"{args.file}: the mission has no items; uploading it would clear the "
+                       "vehicle's mission (refused)")
+    try:
+        with _vehicle_link(args) as link:
+            sent = upload(link, args.sysid, plan, fence=args.fence)
+            print(f"vehicle {args.sysid}: {len(sent)} items accepted")
+            with_home = link.vehicles[args.sysid].flavour.item0_is_home
+            back = download(link, args.sysid).vehicle_items(with_home)
+            diff = differences(sent, back, with_home)
+    except LinkError as e:
+        raise TransferFailed(f"upload to vehicle {args.sysid} failed: {e}; nothing was "
+                             "flown, check the vehicle's mission before flying") from None
     if diff:
-        print(f"coopsearch: error: vehicle {args.sysid} holds a different mission: {diff[0]}",
-              file=sys.stderr)
+        print(f"{getattr(args, 'prog_name', 'coopsearch')}: error: vehicle {args.sysid} holds a different mission: "
+              f"{diff[0]}", file=sys.stderr)
         return 1
     print(f"vehicle {args.sysid}: read back the same {len(back)} items")
     return 0
@@ -98,8 +168,13 @@ def cmd_download(args: argparse.Namespace) -> int:
         format_for_path(args.out, mission=True)  # refuse a file name before connecting
     except PlanFormatError as e:
         raise CliError(f"--out {e}") from None
-    with _vehicle_link(args) as link:
-        plan = download(link, args.sysid)
+    check_writable_folder(args.out.parent, "--out")
+    try:
+        with _vehicle_link(args) as link:
+            plan = download(link, args.sysid)
+    except LinkError as e:
+        raise TransferFailed(f"download from vehicle {args.sysid} failed: {e}; nothing was "
+                             f"flown and {args.out} was not written") from None
     write_mission_file(plan, args.out)
     print(f"vehicle {args.sysid}: {len(plan.items)} items written to {args.out}")
     return 0
@@ -111,45 +186,54 @@ def add_ground_commands(sub: argparse._SubParsersAction) -> None:
                            ("download", "fetch a vehicle's mission into a file")):
         p = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:]
                            + " over the MAVLink mission protocol (the spec's timeouts and retries).")
-        p.add_argument("--connect", required=True, metavar="ENDPOINT",
+        p.add_argument("--connect", type=endpoint, required=True, metavar="ENDPOINT",
                        help="udpin:HOST:PORT (the vehicle sends there) or udpout:HOST:PORT")
-        p.add_argument("--sysid", type=int, required=True, help="the vehicle's system id")
-        p.add_argument("--timeout", type=positive, default=10.0,
-                       help="seconds to wait for the vehicle's heartbeat")
+        p.add_argument("--sysid", type=sysid, required=True, help="the vehicle's system id, 1..255")
+        p.add_argument("--timeout", type=number(0.0, MAX_TIMEOUT_S, lo_open=True), default=10.0,
+                       help=f"seconds to wait for the vehicle's heartbeat (at most {MAX_TIMEOUT_S:g})")
         if name == "upload":
-            p.add_argument("file", type=Path, help=".plan or .waypoints file")
+            p.add_argument("file", type=path_arg, help=".plan or .waypoints file")
             p.add_argument("--fence", action="store_true",
                            help="also upload the plan's geofence and rally points")
             p.set_defaults(func=cmd_upload)
         else:
-            p.add_argument("--out", type=Path, required=True, help=".plan or .waypoints file")
+            p.add_argument("--out", type=path_arg, required=True, help=".plan or .waypoints file")
             p.set_defaults(func=cmd_download)
 
 
 def run_command(func: Callable[[argparse.Namespace], int], args: argparse.Namespace,
                 usage_errors: tuple[type[BaseException], ...] = ()) -> int:
     """Run a subcommand; every error the user can cause becomes one line and a status."""
+    prog = getattr(args, "prog_name", "coopsearch")
     try:
         return func(args)
     except (ConfigError, CliError, EndpointError, FlavourError, *usage_errors) as e:
-        print(f"coopsearch: error: {e}", file=sys.stderr)
+        print(f"{prog}: error: {_one_line(e)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("coopsearch: interrupted; files written so far are kept", file=sys.stderr)
+        print(f"{prog}: interrupted; files written so far are kept", file=sys.stderr)
         return 130
+    except TransferFailed as e:
+        print(f"{prog}: error: {_one_line(e)}", file=sys.stderr)
+        return 1
     except LinkError as e:
-        print(f"coopsearch: error: {e}; what was flown is on disk", file=sys.stderr)
+        print(f"{prog}: error: {_one_line(e)}; what was flown is on disk", file=sys.stderr)
         return 1
     except OSError as e:
-        print(f"coopsearch: error: {e}", file=sys.stderr)
+        print(f"{prog}: error: {_one_line(e)}", file=sys.stderr)
         return 1
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split()) or type(e).__name__
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="coopsearch-ground",
         description="The coopsearch ground side on its own: mission transfer with vehicles.",
     )
+    parser.set_defaults(prog_name=parser.prog)
     add_ground_commands(parser.add_subparsers(dest="command", metavar="COMMAND", required=True))
     return parser
 

@@ -11,8 +11,9 @@ Subcommands:
   scenario    print a resolved scenario as TOML (a starting point for --scenario FILE)
 
 The ground side's own commands (upload, download) come from :mod:`mission_ctrl.cli`.
-Bad input (a scenario that breaks a rule, a misspelt key, an unreadable file) ends with
-one line on stderr and exit status 2; nothing runs before the scenario is valid.
+Bad input (a scenario that breaks a rule, a misspelt key, an unreadable file, an option
+out of its bounds, an ``--out`` folder that cannot be written or already holds a run) ends
+with one line on stderr and exit status 2; nothing runs before every input is checked.
 """
 
 from __future__ import annotations
@@ -23,21 +24,22 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-import numpy as np
-
 from fake_autopilot.flavours import flavour_names
-from mission_ctrl.cli import CliError, add_ground_commands, nonnegative, positive, probability, run_command
+from mission_ctrl.cli import (CliError, Parser, add_ground_commands, endpoint, number, path_arg,
+                              probability, run_command)
 
 from mission_ctrl.link.flavours import cli_names
 from mission_ctrl.plans.formats import format_names
 
 from . import scenario as sc
+from .output import out_folder, plot_warning
+from .single_run import guarded, run_mission
 
 
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group()
     src.add_argument("--preset", metavar="NAME", help="built-in scenario (default: paper)")
-    src.add_argument("--scenario", metavar="FILE", type=Path, help="scenario TOML file")
+    src.add_argument("--scenario", metavar="FILE", type=path_arg, help="scenario TOML file")
     p.add_argument(
         "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
         help="override a scenario key, e.g. --set T=4 --set pkill=0.1 (repeatable)",
@@ -55,12 +57,12 @@ def _resolve(args: argparse.Namespace, extra: dict | None = None) -> sc.Scenario
     return s
 
 
-def _out_folder(out: Path | None, kind: str) -> Path:
-    """``--out``, or a new folder here named for the command and the time."""
-    out = out or Path(f"coopsearch-{kind}-{time.strftime('%Y%m%d-%H%M%S')}")
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out {out}: exists and is not a folder")
-    return out
+MAX_SPEEDUP = 1000.0  # the built-in vehicles keep pace to about 800x (README, Performance)
+MAX_LATENCY_MS = 10_000.0  # beyond a few seconds every vehicle is declared lost anyway
+
+
+def _out_folder(args: argparse.Namespace, kind: str, reuse: bool = False) -> Path:
+    return out_folder(args.out, kind, force=getattr(args, "force", False), reuse=reuse)
 
 
 def cmd_scenario(args: argparse.Namespace) -> int:
@@ -72,20 +74,14 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 def cmd_experiment(args: argparse.Namespace) -> int:
     from . import experiment as ex
 
-    strategies = args.strategies.split(",") if args.strategies else None
-    s = _resolve(args, {"runs": args.runs, "seed": args.seed, "strategies": strategies})
+    s = _resolve(args, {"runs": args.runs, "seed": args.seed,
+                        "strategies": sc.strategy_list(args.strategies)})
     if args.ablation:
         s = sc.validate(ex.ablation_scenario(s))
-    out = _out_folder(args.out, "experiment")
-
-    from tqdm import tqdm
-
+    ex.check_size(s)
+    out = _out_folder(args, "experiment")
     e, T_f = s.experiment, s.search.T_f
-    batches = -(-e.runs // ex.BATCH)
-    bar = tqdm(
-        total=len(e.strategies) * batches * T_f, unit="step", disable=args.quiet or None,
-        desc="experiment", dynamic_ncols=True,
-    )
+    bar = _progress_bar(len(e.strategies) * -(-e.runs // ex.BATCH) * T_f, args.quiet, "experiment")
     current = {"name": None}
 
     def on_step(strategy: str, t: int) -> None:
@@ -96,29 +92,12 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     try:
-        results = ex.run_experiment(s, out, on_step=on_step)
+        results = guarded(out, lambda: ex.run_experiment(s, out, on_step=on_step))
     finally:
         bar.close()
-    elapsed = time.perf_counter() - t0
-    print(f"\n{s.name}: {e.runs} runs x {T_f} steps, seed {e.seed}, {elapsed:.2f} s")
-    print(f"values at t = {T_f} (mean ± 95% half-width):")
-    print(ex.final_table(results))
-    by_name = {r.strategy: r for r in results}
-    wanted = [("cooperative", "greedy"), ("greedy", "random")]
-    wanted += [(v, "cooperative") for v in by_name if v.startswith("cooperative:")]
-    pairs = [(a, b) for a, b in wanted if a in by_name and b in by_name]
-    if pairs and e.runs > 1:
-        print("\npaired differences on the same environments (found; uncertainty):")
-        for a, b in pairs:
-            f = ex.paired_comparison(by_name[a], by_name[b], "found")
-            u = ex.paired_comparison(by_name[b], by_name[a], "uncertainty")
-            print(
-                f"  {a} - {b}: found {f['mean']:+.2f} (t = {f['t']:.1f}, "
-                f"{f['wins']} wins / {f['losses']} losses); uncertainty "
-                f"{-u['mean']:+.4f} (t = {u['t']:.1f})"
-            )
-    print(f"\nwrote {out}/: summary.csv runs.csv config.toml figures.png")
-    return 0
+    print(ex.report(s, results, time.perf_counter() - t0))
+    print(f"\nwrote {out}/: summary.csv runs.csv config.toml figures.png status.json")
+    return plot_warning(out)
 
 
 def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
@@ -127,25 +106,27 @@ def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
     clock.add_argument("--lockstep", action="store_true",
                        help="the world waits for the planner at every step (the default; "
                        "deterministic, equal to --transport direct)")
-    clock.add_argument("--speedup", type=positive, metavar="X",
-                       help="free-running clock at X times real time")
+    clock.add_argument("--speedup", type=number(0, MAX_SPEEDUP, lo_open=True), metavar="X",
+                       help=f"free-running clock at X times real time, 0 < X <= {MAX_SPEEDUP:g} "
+                       "(faster, the vehicles' physics and the ground's round trips fall "
+                       "behind the clock and every vehicle is declared lost)")
     g.add_argument("--loss", type=probability, default=0.0, metavar="P",
-                   help="packet loss each way injected in the built-in vehicles")
-    g.add_argument("--latency-ms", type=nonnegative, default=0.0, metavar="MS",
-                   help="latency injected in the built-in vehicles")
+                   help="packet loss each way injected in the built-in vehicles, in [0, 1)")
+    g.add_argument("--latency-ms", type=number(0, MAX_LATENCY_MS), default=0.0, metavar="MS",
+                   help=f"latency injected in the built-in vehicles, 0..{MAX_LATENCY_MS:g} ms")
     g.add_argument("--autopilot", choices=sorted(flavour_names()), default="ardupilot",
                    help="flavour of the built-in vehicles")
     g.add_argument("--vehicle", choices=("copter",), default="copter",  # the search flies copters
                    help="kind of the built-in vehicles")
-    g.add_argument("--gcs", metavar="ENDPOINT",
+    g.add_argument("--gcs", type=endpoint, metavar="ENDPOINT",
                    help="also show the team to a ground station, e.g. udpout:127.0.0.1:14550 "
                    "(QGroundControl) or udpout:127.0.0.1:14551 (MAVProxy --master=udpin:...)")
-    g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+    g.add_argument("--connect", type=endpoint, action="append", default=[], metavar="ENDPOINT",
                    help="fly external autopilots at these endpoints instead (repeatable)")
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    args.out = _out_folder(args.out, "demo")
+    args.kind = "demo"
     return cmd_run(args)
 
 
@@ -155,10 +136,35 @@ def _progress_bar(total: int, quiet: bool, desc: str):
     return tqdm(total=total, unit="step", disable=quiet or None, desc=desc, dynamic_ncols=True)
 
 
+def _check_transport(args: argparse.Namespace) -> None:
+    """Refuse options the chosen transport would silently ignore."""
+    if args.transport == "direct":
+        given = [o for o, v in (("--loss", args.loss), ("--latency-ms", args.latency_ms),
+                                ("--speedup", args.speedup), ("--gcs", args.gcs),
+                                ("--connect", args.connect)) if v]
+        if given:
+            raise CliError(f"{', '.join(given)}: only with --transport mavlink (the direct "
+                           "transport has no link or clock to act on)")
+    elif args.connect and (args.loss or args.latency_ms):
+        raise CliError("--loss and --latency-ms act on the built-in vehicles, "
+                       "not on external ones (--connect)")
+
+
+def _loop_options(args: argparse.Namespace):
+    if args.transport == "direct":
+        return None
+    from .closed_loop import LoopOptions
+
+    return LoopOptions(lockstep=args.speedup is None, speedup=args.speedup or 10.0,
+                       loss=args.loss, latency_ms=args.latency_ms, autopilot=args.autopilot,
+                       vehicle=args.vehicle, gcs=args.gcs, connect=tuple(args.connect))
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     s = _resolve(args, {"T_f": args.steps, "seed": args.seed})
     sc.parse_strategy(args.strategy)  # refuse an unknown strategy before anything runs
-    out = _out_folder(args.out, "run")
+    _check_transport(args)
+    out = _out_folder(args, getattr(args, "kind", "run"))
     T_f, seed = s.search.T_f, s.experiment.seed
     bar = _progress_bar(T_f, args.quiet, f"{args.strategy} ({args.transport})")
 
@@ -170,23 +176,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"step {t}/{T_f}  {post}  {extra}".rstrip(), flush=True)
 
     try:
-        if args.transport == "direct":
-            from .single_run import run_direct
-
-            summary = run_direct(s, args.strategy, seed, out, progress)
-        else:
-            from .closed_loop import LoopOptions, run_mavlink
-
-            if args.connect and (args.loss or args.latency_ms):
-                raise CliError("--loss and --latency-ms act on the built-in vehicles, "
-                               "not on external ones (--connect)")
-            opts = LoopOptions(
-                lockstep=args.speedup is None, speedup=args.speedup or 10.0, loss=args.loss,
-                latency_ms=args.latency_ms, autopilot=args.autopilot, vehicle=args.vehicle,
-                gcs=args.gcs, connect=tuple(args.connect),
-            )
-            summary = run_mavlink(s, args.strategy, seed, out, opts, progress,
-                                  log=None if args.quiet else (lambda m: bar.write(f"  {m}")))
+        summary = run_mission(s, args.strategy, seed, out, progress, _loop_options(args),
+                              log=None if args.quiet else (lambda m: bar.write(f"  {m}")))
     finally:
         bar.close()
     f = summary["final"]
@@ -195,29 +186,29 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"  found {f['found']} ({f['true']} true, {f['false']} false)  uncertainty "
         f"{f['uncertainty']:.4f}  alive {f['alive']}/{s.search.N}"
     )
-    print(f"wrote {out}/: run.csv summary.json config.toml map.png, vehicle-N.plan / "
-          f".waypoints (flown paths) and search.geojson")
+    print(f"wrote {out}/: run.csv summary.json config.toml map.png status.json, vehicle-N.plan "
+          f"/ .waypoints (flown paths) and search.geojson")
     if summary.get("error"):
         print(f"coopsearch: error: {summary['error']}", file=sys.stderr)
         return 1
-    return 0
+    return plot_warning(out)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from . import sweep as sw
 
-    strategies = args.strategies.split(",") if args.strategies else None
-    s = _resolve(args, {"runs": args.runs, "seed": args.seed, "strategies": strategies})
+    s = _resolve(args, {"runs": args.runs, "seed": args.seed,
+                        "strategies": sc.strategy_list(args.strategies)})
     vary = sw.parse_vary(args.vary)
     if args.scheduler:
         ex = sw.Executor("dask", args.workers, args.scheduler)
     else:
         ex = sw.Executor("serial" if args.workers == 1 else "pool", args.workers)
     tasks = sw.plan_tasks(s, vary)
+    out = _out_folder(args, "sweep", reuse=True)  # a sweep resumes in its own folder
     n_set = len(sw.settings(vary))
     print(f"sweep: {n_set} settings x {len(s.experiment.strategies)} strategies x "
-          f"{s.experiment.runs} runs "
-          f"({len(tasks)} tasks) into {args.out}/")
+          f"{s.experiment.runs} runs ({len(tasks)} tasks) into {out}/")
     bar = _progress_bar(len(tasks), args.quiet, "sweep")
     bar.unit = "task"
 
@@ -227,20 +218,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     try:
-        path = sw.run_sweep(s, vary, args.out, ex, on_task=on_task)
+        path = sw.run_sweep(s, vary, out, ex, on_task=on_task)
     finally:
         bar.close()
-    sw.plot_sweep(path, args.out / "sweep.png")
-    print(f"{time.perf_counter() - t0:.1f} s; wrote {path} and {args.out / 'sweep.png'}")
+    try:
+        sw.plot_sweep(path, out / "sweep.png")
+    except Exception as e:  # the sweep's data are complete without its figure
+        print(f"coopsearch: warning: sweep.png not drawn ({type(e).__name__}: {e})",
+              file=sys.stderr)
+    print(f"{time.perf_counter() - t0:.1f} s; wrote {path} and {out / 'sweep.png'}")
     return 0
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from mission_ctrl.search.open_loop import plan_open_loop
-    from mission_ctrl.search.seeding import tie_keys
-
-    from .output import FORMATS, write_flown_paths
-    from .world import World
+    from .output import FORMATS
+    from .single_run import write_open_loop_plan
 
     s = _resolve(args, {"seed": args.seed, "T_f": args.steps})
     sc.parse_strategy(args.strategy)
@@ -248,23 +240,26 @@ def cmd_plan(args: argparse.Namespace) -> int:
     bad = [f for f in formats if f not in FORMATS]
     if bad or not formats:
         raise CliError(f"--format: unknown {', '.join(bad) or 'empty'} (known: {', '.join(FORMATS)})")
+    out = _out_folder(args, "plan")
     q, seed = s.search, s.experiment.seed
-    world = World.draw(s, seed, 0)  # the threats are known a priori; targets are not used
-    plan = plan_open_loop(q.grid(), q.strategy_params(args.strategy), world.threat,
-                          q.N, q.T_f, tie_keys(seed, 0, q.T_f, q.N), q.p0)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "config.toml").write_text(s.to_toml(), encoding="utf-8")
-    files = write_flown_paths(args.out, s, [list(plan.cells[:, i]) for i in range(q.N)],
-                              np.zeros(q.cells, dtype=bool), world.threats, args.autopilot,
-                              formats)
+    plan, files = guarded(out, lambda: write_open_loop_plan(
+        s, args.strategy, args.autopilot, formats, out))
     C = q.cells
     print(f"open-loop plan, {s.name}, {args.strategy}, seed {seed}: {q.N} vehicles x {q.T_f} steps")
     print(f"  expected coverage: {plan.expected_coverage:.1f} of {C} cells "
           f"({100 * plan.expected_coverage / C:.1f}%) scanned at least once")
     print(f"  expected residual uncertainty U({q.T_f}): {plan.expected_uncertainty:.4f}")
     print(f"  expected survivors: {plan.expected_survivors:.2f} of {q.N}")
-    print(f"wrote {len(files)} files to {args.out}/")
+    print(f"wrote {len(files)} files to {out}/")
     return 0
+
+
+def _add_out(p: argparse.ArgumentParser, required: bool = False, force: bool = True) -> None:
+    p.add_argument("--out", type=path_arg, required=required,
+                   help="output folder" + ("" if required else " (default: a new one here)"))
+    if force:
+        p.add_argument("--force", action="store_true",
+                       help="--out may hold a previous run: its files are removed first")
 
 
 def _add_experiment(sub) -> None:
@@ -274,7 +269,7 @@ def _add_experiment(sub) -> None:
         "no MAVLink) and write summary.csv, runs.csv, config.toml and figures.png.",
     )
     _add_scenario_args(p)
-    p.add_argument("--runs", type=int, help="Monte Carlo runs (scenario key runs)")
+    p.add_argument("--runs", type=int, help=f"Monte Carlo runs, 1..{sc.MAX_RUNS:,} (key runs)")
     p.add_argument("--seed", type=int, help="base seed; run r uses (seed, r) (key seed)")
     p.add_argument(
         "--strategies", metavar="LIST",
@@ -285,7 +280,7 @@ def _add_experiment(sub) -> None:
         "--ablation", action="store_true",
         help="also run cooperative with w_c=0 and with T=1, 2, 4",
     )
-    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
+    _add_out(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_experiment)
 
@@ -299,10 +294,10 @@ def _add_run_and_demo(sub) -> None:
     _add_scenario_args(p)
     p.add_argument("--strategy", default="cooperative", help="cooperative, greedy, random or a variant")
     p.add_argument("--seed", type=int, help="seed; the same as run 0 of an experiment with this seed")
-    p.add_argument("--steps", type=int, help="mission length T_f in steps")
+    p.add_argument("--steps", type=int, help=f"mission length T_f, 1..{sc.MAX_T_F:,} steps")
     p.add_argument("--transport", choices=("direct", "mavlink"), default="direct")
     _add_mavlink_args(p)
-    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
+    _add_out(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_run)
 
@@ -314,9 +309,9 @@ def _add_run_and_demo(sub) -> None:
     )
     _add_scenario_args(p)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, help="mission length T_f in steps")
+    p.add_argument("--steps", type=int, help=f"mission length T_f, 1..{sc.MAX_T_F:,} steps")
     _add_mavlink_args(p)
-    p.add_argument("--out", type=Path, help="output folder (default: a new one here)")
+    _add_out(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_demo, strategy="cooperative", transport="mavlink")
 
@@ -335,10 +330,11 @@ def _add_sweep(sub) -> None:
     p.add_argument("--runs", type=int)
     p.add_argument("--seed", type=int)
     p.add_argument("--strategies", metavar="LIST")
-    p.add_argument("--workers", type=int, help="worker processes (default: all cores; 1: none)")
+    p.add_argument("--workers", type=int,
+                   help="worker processes, 1..1024 (default: all cores; 1: none)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="a Dask scheduler (tcp://HOST:PORT), or 'local' for a LocalCluster")
-    p.add_argument("--out", type=Path, required=True)
+    _add_out(p, required=True, force=False)
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_sweep)
 
@@ -352,22 +348,23 @@ def _add_plan(sub) -> None:
     )
     _add_scenario_args(p)
     p.add_argument("--seed", type=int, help="seed of the threats' placement (and tie-breaks)")
-    p.add_argument("--steps", type=int, help="mission length T_f in steps")
+    p.add_argument("--steps", type=int, help=f"mission length T_f, 1..{sc.MAX_T_F:,} steps")
     p.add_argument("--strategy", default="cooperative")
     p.add_argument("--format", default=",".join(format_names()),
                    help=f"comma-separated: {', '.join(format_names())} (default: all)")
     p.add_argument("--autopilot", choices=cli_names(), default="ardupilot",
                    help="firmware the .plan files are written for")
-    p.add_argument("--out", type=Path, required=True)
+    _add_out(p, required=True)
     p.set_defaults(func=cmd_plan)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="coopsearch",
         description="Decentralized cooperative UAV search (Yang, Minai, Polycarpou): "
         "planner, Monte Carlo experiments, MAVLink mission control.",
     )
+    parser.set_defaults(prog_name=parser.prog)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     _add_experiment(sub)
     _add_run_and_demo(sub)

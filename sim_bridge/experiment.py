@@ -2,13 +2,17 @@
 
 Every strategy meets the same environments (run r of seed S has the same targets,
 threats and sensor/threat draws for all strategies), so strategies compare pairwise.
-Results are written as they complete: ``config.toml`` first, then ``summary.csv`` and
-``runs.csv`` after each strategy, ``figures.png`` at the end.
+Results are written as they complete: ``status.json`` and ``config.toml`` first, then
+``summary.csv`` and ``runs.csv`` after each strategy (each file rewritten whole and renamed
+into place, so it always holds whole strategies), ``figures.png`` at the end, then
+``status.json`` says ``complete``. Until then it says ``running`` and which strategies are
+done: a killed experiment's folder is marked incomplete.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +20,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from mission_ctrl.config import ConfigError
+from mission_ctrl.plans.files import write_text_atomic
+
 from .direct import METRICS, RunMetrics, run_batch
+from .output import record_plot_error, save_figure, set_status
 from .scenario import Scenario, validate
 
 SUMMARY_COLUMNS = (
@@ -26,6 +34,16 @@ SUMMARY_COLUMNS = (
 RUNS_COLUMNS = ("strategy", "run", "found", "true", "false", "uncertainty", "alive")
 ABLATION = ("cooperative:w_c=0", "cooperative:T=1", "cooperative:T=2", "cooperative:T=4")
 BATCH = 64  # runs stepped together; bounds memory, amortises numpy overhead
+# every step of every run is kept (5 metrics, 8 bytes each): at most 2 GB of them
+MAX_RUN_STEPS = 50_000_000
+
+
+def check_size(scenario: Scenario) -> None:
+    """Refuse (ConfigError) an experiment whose per-step results would not fit in memory."""
+    runs, T_f = scenario.experiment.runs, scenario.search.T_f
+    if runs * (T_f + 1) > MAX_RUN_STEPS:
+        raise ConfigError(f"runs, T_f = {runs}, {T_f}: runs x (T_f + 1) = {runs * (T_f + 1):,}, "
+                          f"at most {MAX_RUN_STEPS:,} (every step of every run is kept)")
 
 
 @dataclass
@@ -94,29 +112,44 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def _write_csv(path: Path, columns: Sequence[str], rows: list[dict], append: bool) -> None:
-    with path.open("a" if append else "w", newline="") as f:
-        w = csv.writer(f)
-        if not append:
-            w.writerow(columns)
-        for row in rows:
-            w.writerow([_fmt(row[c]) for c in columns])
-        f.flush()
+def _csv_text(columns: Sequence[str], rows: list[dict]) -> str:
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(columns)
+    for row in rows:
+        w.writerow([_fmt(row[c]) for c in columns])
+    return buf.getvalue()
 
 
 class ExperimentWriter:
-    """Writes an experiment folder incrementally, so an interruption keeps what is done."""
+    """Writes an experiment folder as strategies finish, so an interruption keeps what is
+    done; every file is whole at every moment, and ``status.json`` says how far it got."""
 
     def __init__(self, out: Path, scenario: Scenario) -> None:
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / "config.toml").write_text(scenario.to_toml(), encoding="utf-8")
-        self.started = False
+        self.strategies = list(scenario.experiment.strategies)
+        set_status(self.out, "experiment", "running", strategies=self.strategies,
+                   strategies_done=[])
+        write_text_atomic(self.out / "config.toml", scenario.to_toml())
+        self.summary_rows: list[dict] = []
+        self.run_rows: list[dict] = []
+        self.done: list[str] = []
 
     def add(self, result: StrategyResult) -> None:
-        _write_csv(self.out / "summary.csv", SUMMARY_COLUMNS, result.summary_rows(), self.started)
-        _write_csv(self.out / "runs.csv", RUNS_COLUMNS, result.run_rows(), self.started)
-        self.started = True
+        self.summary_rows += result.summary_rows()
+        self.run_rows += result.run_rows()
+        write_text_atomic(self.out / "summary.csv", _csv_text(SUMMARY_COLUMNS, self.summary_rows))
+        write_text_atomic(self.out / "runs.csv", _csv_text(RUNS_COLUMNS, self.run_rows))
+        self.done.append(result.strategy)
+        set_status(self.out, strategies_done=self.done)
+
+    def finish(self, results: Sequence[StrategyResult], title: str) -> None:
+        try:
+            plot(results, self.out / "figures.png", title=title)
+        except Exception as e:  # a figure must never cost the experiment its results
+            record_plot_error(self.out, "figures.png", e)
+        set_status(self.out, status="complete")
 
 
 def final_table(results: Sequence[StrategyResult]) -> str:
@@ -188,8 +221,10 @@ def plot(results: Sequence[StrategyResult], path: Path, title: str = "") -> None
     axes[0].legend(fontsize=8)
     n = results[0].metrics.found.shape[0] if results else 0
     fig.suptitle(f"{title}: mean of {n} runs, bands = 95% confidence interval of the mean")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def run_experiment(
@@ -199,6 +234,7 @@ def run_experiment(
 ) -> list[StrategyResult]:
     """Run every strategy of the scenario; write the folder ``out`` if given."""
     scenario = validate(scenario)
+    check_size(scenario)
     writer = ExperimentWriter(out, scenario) if out is not None else None
     results = []
     for strategy in scenario.experiment.strategies:
@@ -207,10 +243,32 @@ def run_experiment(
         results.append(result)
         if writer is not None:
             writer.add(result)
-    if out is not None:
-        plot(results, Path(out) / "figures.png", title=scenario.name)
+    if writer is not None:
+        writer.finish(results, scenario.name)
     return results
 
 
 def ablation_scenario(scenario: Scenario) -> Scenario:
     return scenario.with_values(strategies=with_ablation(scenario.experiment.strategies))
+
+
+def report(scenario: Scenario, results: Sequence[StrategyResult], elapsed: float) -> str:
+    """What the experiment command prints: the final table and the paired differences."""
+    e, T_f = scenario.experiment, scenario.search.T_f
+    lines = [f"\n{scenario.name}: {e.runs} runs x {T_f} steps, seed {e.seed}, {elapsed:.2f} s",
+             f"values at t = {T_f} (mean ± 95% half-width):", final_table(results)]
+    by_name = {r.strategy: r for r in results}
+    wanted = [("cooperative", "greedy"), ("greedy", "random")]
+    wanted += [(v, "cooperative") for v in by_name if v.startswith("cooperative:")]
+    pairs = [(a, b) for a, b in wanted if a in by_name and b in by_name]
+    if pairs and e.runs > 1:
+        lines.append("\npaired differences on the same environments (found; uncertainty):")
+        for a, b in pairs:
+            f = paired_comparison(by_name[a], by_name[b], "found")
+            u = paired_comparison(by_name[b], by_name[a], "uncertainty")
+            lines.append(
+                f"  {a} - {b}: found {f['mean']:+.2f} (t = {f['t']:.1f}, "
+                f"{f['wins']} wins / {f['losses']} losses); uncertainty "
+                f"{-u['mean']:+.4f} (t = {u['t']:.1f})"
+            )
+    return "\n".join(lines)

@@ -1,15 +1,19 @@
 """The folder a single run writes: what a user keeps of a mission.
 
-``run.csv`` gets one row per step, appended and flushed at once, so a crash or an
-interruption leaves valid data; ``config.toml`` is written first; ``summary.json``,
-``map.png`` and the flown paths at the end (and ``summary.json`` also on failure, with
-the error).
+Every file is written whole or not at all: to a temporary name beside it, then renamed, so
+a kill at any moment leaves the previous complete file or the new one. ``run.csv`` is the
+exception: one row per step, appended with one write and flushed at once, so a crash or an
+interruption leaves valid rows. ``status.json`` says whether the folder is complete
+(:func:`set_status`); ``config.toml`` is written first; ``summary.json``, ``map.png`` and
+the flown paths at the end (``summary.json`` also on failure, with the error). A map that
+cannot be drawn is recorded (``plot_error``) and never fails the run.
 """
 
 from __future__ import annotations
 
-import csv
 import json
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -17,6 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from mission_ctrl.link.flavours import flavour_named
+from mission_ctrl.plans.files import write_text_atomic
 from mission_ctrl.plans.formats import format_names, mission_formats
 from mission_ctrl.search.grid import Grid
 from mission_ctrl.search.maps import attack_region
@@ -24,12 +29,108 @@ from mission_ctrl.search.maps import attack_region
 from .scenario import Scenario
 
 RUN_COLUMNS = ("t", "found", "true", "false", "uncertainty", "alive")
+STATUS = "status.json"
+# the files a run, an experiment, a plan or a sweep writes in its folder (and vehicle-N.*)
+OUTPUT_FILES = ("status.json", "config.toml", "run.csv", "summary.json", "map.png",
+                "search.geojson", "summary.csv", "runs.csv", "figures.png", "sweep.csv",
+                "sweep.png", "vary.json")
 
 
 def _fmt(v: Any) -> str:
     if isinstance(v, (float, np.floating)):
         return f"{float(v):.10g}"
     return str(int(v)) if isinstance(v, (np.integer, np.bool_)) else str(v)
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> Path:
+    """Write a file whole or not at all (a temporary file beside it, renamed into place)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def save_figure(fig: Any, path: Path, dpi: int) -> None:
+    """``fig.savefig`` whole or not at all."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def csv_line(values: Sequence[Any]) -> str:
+    """One CSV row as ``csv.writer`` writes numbers and plain names (no quoting needed)."""
+    return ",".join(values) + "\r\n"
+
+
+def read_status(out: Path) -> dict[str, Any]:
+    try:
+        doc = json.loads((Path(out) / STATUS).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return doc if isinstance(doc, dict) else {}
+
+
+def set_status(out: Path, command: str | None = None, status: str | None = None,
+               **fields: Any) -> dict[str, Any]:
+    """Update ``status.json``: ``status`` is ``running`` until the command ends
+    (``complete``, or ``failed``/``interrupted``); a folder is complete only if it says so."""
+    doc = read_status(out)
+    doc.update({k: v for k, v in (("command", command), ("status", status)) if v is not None})
+    doc.update(fields)
+    write_text_atomic(Path(out) / STATUS, json.dumps(doc, indent=2, default=_json) + "\n")
+    return doc
+
+
+def record_plot_error(out: Path, name: str, error: BaseException) -> str:
+    """Note a figure that could not be drawn in status.json (and summary.json if present)."""
+    msg = f"{name}: {type(error).__name__}: {' '.join(str(error).split())}"[:500]
+    set_status(out, plot_error=msg)
+    summary = Path(out) / "summary.json"
+    if summary.exists():
+        try:
+            doc = json.loads(summary.read_text(encoding="utf-8"))
+            doc["plot_error"] = msg
+            write_text_atomic(summary, json.dumps(doc, indent=2, default=_json))
+        except (OSError, ValueError):
+            pass
+    return msg
+
+
+def plot_warning(out: Path) -> int:
+    """Warn (stderr) of a figure the folder's status.json says was not drawn; status 0."""
+    err = read_status(out).get("plot_error")
+    if err:
+        import sys
+
+        print(f"coopsearch: warning: figure not drawn ({err}); the data files are complete",
+              file=sys.stderr)
+    return 0
+
+
+_VEHICLE_FILE = re.compile(r"vehicle-\d+(\.[a-z]+)$")
+
+
+def output_files(out: Path) -> list[Path]:
+    """The files in ``out`` that this project's runs, experiments and plans write
+    (and temporary files of theirs left by a kill)."""
+    suffixes = {s for fmt in mission_formats() for s in fmt.suffixes}
+    found = []
+    for p in sorted(Path(out).iterdir()) if Path(out).is_dir() else []:
+        name = p.name
+        if name.startswith(".") and name.endswith(".tmp"):
+            name = name[1:].rsplit(".", 2)[0]
+        m = _VEHICLE_FILE.match(name)
+        if p.is_file() and (name in OUTPUT_FILES or (m and m.group(1) in suffixes)):
+            found.append(p)
+    return found
 
 
 @dataclass
@@ -43,18 +144,17 @@ class RunWriter:
     def __post_init__(self) -> None:
         self.out = Path(self.out)
         self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / "config.toml").write_text(self.scenario.to_toml(), encoding="utf-8")
-        self._f = (self.out / "run.csv").open("w", newline="")
-        self._w = csv.writer(self._f)
-        self._w.writerow(RUN_COLUMNS)
-        self._f.flush()
+        set_status(self.out, "run", "running")
+        write_text_atomic(self.out / "config.toml", self.scenario.to_toml())
+        path = self.out / "run.csv"
+        write_text_atomic(path, csv_line(RUN_COLUMNS))  # the header, never a half-made file
+        self._f = open(path, "ab", buffering=0)  # unbuffered: one write per row
 
     def row(self, t: int, metrics: dict[str, Any]) -> None:
         """One step's metrics (run 0 of the session's arrays)."""
         r = {"t": t, **{k: np.asarray(metrics[k]).reshape(-1)[0] for k in RUN_COLUMNS[1:]}}
         self.rows.append(r)
-        self._w.writerow([_fmt(r[c]) for c in RUN_COLUMNS])
-        self._f.flush()
+        self._f.write(csv_line([_fmt(r[c]) for c in RUN_COLUMNS]).encode())
 
     def close(self) -> None:
         if not self._f.closed:
@@ -69,7 +169,7 @@ class RunWriter:
                       for k, v in final.items() if k != "t"},
             **data,
         }
-        (self.out / "summary.json").write_text(json.dumps(doc, indent=2, default=_json), encoding="utf-8")
+        write_text_atomic(self.out / "summary.json", json.dumps(doc, indent=2, default=_json))
         return doc
 
 
@@ -94,18 +194,39 @@ def plot_map(
     paths: Sequence[Sequence[int]],
     lost: Sequence[bool],
     title: str,
-) -> None:
+) -> str | None:
     """map.png: final target probability, threat regions, flown paths, confirmations.
 
-    ``paths`` holds, per vehicle, the cells it was in at t = 0, 1, ...
+    ``paths`` holds, per vehicle, the cells it was in at t = 0, 1, ... A map that cannot
+    be drawn is recorded in the folder (:func:`record_plot_error`) and its message
+    returned; the run's data files are kept either way.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig = None
+    try:
+        fig = _draw_map(plt, grid, scenario, P, confirmed, is_target, threats, paths, lost, title)
+        save_figure(fig, Path(path), dpi=100)
+    except Exception as e:  # a figure must never cost the run its results
+        return record_plot_error(Path(path).parent, Path(path).name, e)
+    finally:
+        if fig is not None:
+            plt.close(fig)
+    return None
+
+
+def _map_size(Lx: int, Ly: int) -> tuple[float, float]:
+    """Figure inches: 8.5 wide, as tall as the grid's shape asks, within 3..26 inches."""
+    return 8.5, min(max(8.5 * Ly / Lx + 1.2, 3.0), 26.0)
+
+
+def _draw_map(plt, grid: Grid, scenario: Scenario, P, confirmed, is_target, threats, paths,
+              lost, title: str):
     Lx, Ly = grid.Lx, grid.Ly
-    fig, ax = plt.subplots(figsize=(8.5, 8.5 * Ly / Lx + 1.2), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=_map_size(Lx, Ly), constrained_layout=True)
     im = ax.imshow(P.reshape(Ly, Lx), origin="lower", cmap="viridis", vmin=0, vmax=1,
                    extent=(-0.5, Lx - 0.5, -0.5, Ly - 0.5))
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="target probability p at the end")
@@ -121,7 +242,8 @@ def plot_map(
     ax.plot(bx, by, "X", color="orange", mec="k", ms=9, label="confirmed (false)")
     for i, cells in enumerate(paths):
         yy, xx = np.divmod(np.asarray(cells, dtype=int), Lx)
-        ax.plot(xx, yy, "-", color=f"C{i % 10}", lw=1.3, alpha=0.9, label=f"UAV {i}")
+        label = f"UAV {i}" if len(paths) <= 20 else ("UAV paths" if i == 0 else None)
+        ax.plot(xx, yy, "-", color=f"C{i % 10}", lw=1.3, alpha=0.9, label=label)
         ax.plot(xx[-1], yy[-1], "x" if lost[i] else "s", color=f"C{i % 10}", ms=10, mec="k",
                 mew=2 if lost[i] else 1)
     ax.plot([], [], "x", color="gray", mew=2, label="lost")
@@ -135,8 +257,7 @@ def plot_map(
     seen = dict(zip(labels, handles))
     ax.legend(seen.values(), seen.keys(), loc="upper center", bbox_to_anchor=(0.5, -0.07),
               ncol=5, fontsize=8, frameon=False)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return fig
 
 
 def _plot_threats(ax, Lx: int, Ly: int, scenario: Scenario, threats: Sequence[int]) -> None:
@@ -220,3 +341,42 @@ def write_flown_paths(
     )
     written.append(write_geojson(features, Path(out) / "search.geojson"))
     return written
+
+
+def out_folder(out: Path | None, kind: str, force: bool = False, reuse: bool = False) -> Path:
+    """:func:`prepare_out` of ``out``, or of a new folder here named for the command
+    (``kind``) and the time."""
+    if out is None:
+        import time
+
+        stem = f"coopsearch-{kind}-{time.strftime('%Y%m%d-%H%M%S')}"
+        out, n = Path(stem), 1
+        while out.exists():
+            n += 1
+            out = Path(f"{stem}-{n}")
+    return prepare_out(out, force=force, reuse=reuse)
+
+
+def prepare_out(out: Path, force: bool = False, reuse: bool = False) -> Path:
+    """Check an ``--out`` folder before anything runs, create it, and (``force``) remove the
+    files a previous run left there. A folder that holds a run's files is refused unless
+    ``force`` (or ``reuse``: a sweep resumes in its own folder); a folder that cannot be
+    created or written is refused. Errors are one-line CliErrors."""
+    from mission_ctrl.cli import CliError, check_writable_folder
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out}: exists and is not a folder")
+    used = [] if reuse else output_files(out)
+    if used and not force:
+        names = ", ".join(p.name for p in used[:4]) + (", ..." if len(used) > 4 else "")
+        raise CliError(f"--out {out}: already holds a run's files ({names}); give --force to "
+                       "remove them first, or choose another folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise CliError(f"--out {out}: cannot create the folder ({e.strerror or e})") from None
+    check_writable_folder(out, "--out")
+    for p in used:
+        p.unlink(missing_ok=True)
+    return out

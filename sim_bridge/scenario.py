@@ -27,13 +27,16 @@ import tomli_w
 from mission_ctrl.config import (ConfigError, check_probabilities, coerce, field_types,
                                  parse_value, rule_broken, unknown_key)
 from mission_ctrl.geo import GeoGrid, Placement
-from mission_ctrl.search.config import MAX_T, VARIANT_FIELDS, SearchConfig, parse_strategy
+from mission_ctrl.search.config import (MAX_ASPECT, MAX_CELLS, MAX_T, MAX_T_F, VARIANT_FIELDS,
+                                        SearchConfig, parse_strategy)
 from mission_ctrl.search.maps import ATTACK_METRICS
 
 ScenarioError = ConfigError
-__all__ = ["ExperimentConfig", "MAX_T", "Scenario", "ScenarioError", "VARIANT_FIELDS",
-           "WorldConfig", "apply_sets", "from_dict", "load", "parse_strategy", "parse_values",
-           "preset", "presets", "validate"]
+MAX_RUNS = 100_000  # Monte Carlo runs of one strategy (the paper: 50; the sweep benchmark: 1,667)
+__all__ = ["ExperimentConfig", "MAX_ASPECT", "MAX_CELLS", "MAX_RUNS", "MAX_T", "MAX_T_F",
+           "Scenario", "ScenarioError", "VARIANT_FIELDS", "WorldConfig", "apply_sets",
+           "from_dict", "load", "parse_strategy", "parse_values", "preset", "presets", "strategy_list",
+           "validate"]
 
 
 @dataclass(frozen=True)
@@ -70,8 +73,8 @@ class ExperimentConfig:
     seed: int = 0
 
     def check(self) -> None:
-        if self.runs < 1:
-            raise rule_broken(self, "runs", "at least one run")
+        if not 1 <= self.runs <= MAX_RUNS:
+            raise rule_broken(self, "runs", f"must be in 1..{MAX_RUNS:,}")
         if self.seed < 0:
             raise rule_broken(self, "seed", "must be >= 0")
         if not self.strategies:
@@ -204,6 +207,17 @@ def parse_values(key: str, text: str) -> list[Any]:
     if key not in OWNER:
         raise unknown_key(key, OWNER)
     return [coerce(key, _TYPES[key], parse_value(v.strip())) for v in text.split(",") if v.strip()]
+
+
+def strategy_list(text: str | None) -> list[str] | None:
+    """``--strategies a,b`` as names (None: not given); an empty list is refused, not read
+    as "the default"."""
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ScenarioError(f"--strategies {text!r}: no strategy given (e.g. cooperative,greedy)")
+    return names
 
 
 def apply_sets(s: Scenario, assignments: list[str]) -> Scenario:

@@ -8,11 +8,38 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from .direct import DirectRun
-from .output import RunWriter, plot_map, write_flown_paths
+from .output import RunWriter, plot_map, set_status, write_flown_paths
 from .scenario import Scenario
+
+
+def guarded(out: Path, run: Callable[[], Any]) -> Any:
+    """Run ``run()``; status.json says interrupted or failed if it raises."""
+    try:
+        return run()
+    except KeyboardInterrupt:
+        set_status(out, status="interrupted", error="interrupted")
+        raise
+    except BaseException as e:
+        set_status(out, status="failed", error=" ".join(f"{type(e).__name__}: {e}".split()))
+        raise
+
+
+def run_mission(scenario: Scenario, strategy: str, seed: int, out: Path,
+                progress: Callable[..., None] | None = None, opts: Any = None,
+                log: Callable[[str], None] | None = None) -> dict:
+    """One mission: direct (``opts`` None) or over MAVLink with these LoopOptions; its
+    folder's status.json says at the end whether it completed."""
+    if opts is None:
+        return run_direct(scenario, strategy, seed, out, progress)
+    from .closed_loop import run_mavlink
+
+    summary = guarded(out, lambda: run_mavlink(scenario, strategy, seed, out, opts, progress,
+                                               log=log))
+    finish_status(out, summary.get("error"))
+    return summary
 
 
 def run_direct(
@@ -52,11 +79,21 @@ def run_direct(
     except KeyboardInterrupt:
         error = "interrupted"
         raise
+    except BaseException as e:
+        error = f"{type(e).__name__}: {e}"
+        raise
     finally:
         writer.close()
         summary = _finish(run, writer, strategy, seed, cells, death,
                           time.perf_counter() - t0, error)
+        finish_status(out, error)
     return summary
+
+
+def finish_status(out: Path, error: str | None) -> None:
+    """status.json at the end of a run: complete, or why not."""
+    status = "complete" if not error else ("interrupted" if error == "interrupted" else "failed")
+    set_status(out, status=status, error=error)
 
 
 def _finish(run: DirectRun, writer: RunWriter, strategy: str, seed: int, cells: list,
@@ -85,3 +122,28 @@ def _finish(run: DirectRun, writer: RunWriter, strategy: str, seed: int, cells: 
     )
     write_flown_paths(writer.out, s, cells, ses.maps.confirmed[0], world.threats)
     return summary
+
+
+def write_open_loop_plan(scenario: Scenario, strategy: str, autopilot: str,
+                         formats: list[str], out: Path):
+    """``coopsearch plan``: the open-loop plan of a scenario as mission files in ``out``;
+    returns the plan and the files written."""
+    import numpy as np
+
+    from mission_ctrl.plans.files import write_text_atomic
+    from mission_ctrl.search.open_loop import plan_open_loop
+    from mission_ctrl.search.seeding import tie_keys
+
+    from .world import World
+
+    q, seed = scenario.search, scenario.experiment.seed
+    world = World.draw(scenario, seed, 0)  # the threats are known a priori; targets are not used
+    plan = plan_open_loop(q.grid(), q.strategy_params(strategy), world.threat,
+                          q.N, q.T_f, tie_keys(seed, 0, q.T_f, q.N), q.p0)
+    set_status(out, "plan", "running")
+    write_text_atomic(out / "config.toml", scenario.to_toml())
+    files = write_flown_paths(out, scenario, [list(plan.cells[:, i]) for i in range(q.N)],
+                              np.zeros(q.cells, dtype=bool), world.threats, autopilot,
+                              formats)
+    set_status(out, status="complete")
+    return plan, files

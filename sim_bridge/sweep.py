@@ -4,17 +4,20 @@ Work is cut into tasks of (setting, strategy, block of runs). Every run is seede
 own (seed, run index), so a task's result does not depend on which worker computed it or
 with what: the sweep's ``sweep.csv`` is the same on one core, on a local process pool or
 on a Dask cluster. Each finished task is saved at once under ``parts/``; a sweep started
-again in the same folder skips what is there.
+again in the same folder skips what is there. Every file is written whole (a temporary
+name, renamed into place).
 """
 
 from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import itertools
 import json
 import math
 import os
+import re
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,10 +25,30 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
+from mission_ctrl.plans.files import write_text_atomic
+
 from .direct import METRICS, run_batch
+from .output import save_figure
 from .scenario import Scenario, ScenarioError, from_dict, parse_values
 
 BLOCK = 50  # runs per task
+MAX_WORKERS = 1024  # worker processes on this machine (each holds a copy of the planner)
+_TCP = re.compile(r"tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
+
+
+def check_scheduler(address: str) -> str:
+    """``local`` or ``tcp://HOST:PORT``; anything else is a one-line ScenarioError."""
+    m = _TCP.fullmatch(address)
+    if address != "local" and not (m and 1 <= int(m.group(2)) <= 65535):
+        raise ScenarioError(f"--scheduler {address!r}: must be 'local' or tcp://HOST:PORT "
+                            "(port 1..65535)")
+    return address
+
+
+def check_workers(workers: int | None) -> int | None:
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ScenarioError(f"--workers {workers}: must be in 1..{MAX_WORKERS}")
+    return workers
 SWEEP_COLUMNS_TAIL = ("strategy", "run", "found", "true", "false", "uncertainty", "alive")
 
 
@@ -92,9 +115,7 @@ def plan_tasks(base: Scenario, vary: Sequence[tuple[str, list]], block: int = BL
 
 
 def _save_part(path: Path, rows: list[list]) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(rows), encoding="utf-8")
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(rows))
 
 
 class Executor:
@@ -102,7 +123,9 @@ class Executor:
 
     def __init__(self, kind: str = "pool", workers: int | None = None,
                  scheduler: str | None = None) -> None:
-        self.kind, self.workers, self.scheduler = kind, workers, scheduler
+        if scheduler is not None:
+            check_scheduler(scheduler)
+        self.kind, self.workers, self.scheduler = kind, check_workers(workers), scheduler
 
     def map(self, fn: Callable, base: Scenario, tasks: Sequence[Task]) -> Iterable[tuple[Task, list]]:
         if self.kind == "serial" or not tasks:
@@ -129,7 +152,7 @@ class Executor:
         else:
             try:
                 client = Client(self.scheduler, timeout="10s")
-            except (OSError, TimeoutError) as e:
+            except (OSError, TimeoutError, ValueError) as e:
                 raise ScenarioError(f"--scheduler {self.scheduler}: cannot connect ({e})") from None
         try:
             futures = {client.submit(fn, base, t, pure=False): t for t in tasks}
@@ -148,8 +171,8 @@ def run_sweep(base: Scenario, vary: Sequence[tuple[str, list]], out: Path,
     out = Path(out)
     parts = out / "parts"
     parts.mkdir(parents=True, exist_ok=True)
-    (out / "config.toml").write_text(base.to_toml(), encoding="utf-8")
-    (out / "vary.json").write_text(json.dumps([[k, v] for k, v in vary]), encoding="utf-8")
+    write_text_atomic(out / "config.toml", base.to_toml())
+    write_text_atomic(out / "vary.json", json.dumps([[k, v] for k, v in vary]))
     tasks = plan_tasks(base, vary, block)
     todo = [t for t in tasks if not (parts / f"{t.key(base)}.json").exists()]
     done = len(tasks) - len(todo)
@@ -167,17 +190,16 @@ def assemble(base: Scenario, vary: Sequence[tuple[str, list]], out: Path,
              tasks: Sequence[Task]) -> Path:
     """sweep.csv from the saved parts, in a fixed order (setting, strategy, run)."""
     keys = [k for k, _ in vary]
-    path = out / "sweep.csv"
-    with path.open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["setting", *keys, *SWEEP_COLUMNS_TAIL])
-        for t in tasks:
-            rows = json.loads((out / "parts" / f"{t.key(base)}.json").read_text())
-            vals = [v for _, v in t.setting.values]
-            for run, *metrics in rows:
-                w.writerow([t.setting.label, *vals, t.strategy, run,
-                            *(f"{x:.10g}" for x in metrics)])
-    return path
+    f = io.StringIO(newline="")
+    w = csv.writer(f)
+    w.writerow(["setting", *keys, *SWEEP_COLUMNS_TAIL])
+    for t in tasks:
+        rows = json.loads((out / "parts" / f"{t.key(base)}.json").read_text())
+        vals = [v for _, v in t.setting.values]
+        for run, *metrics in rows:
+            w.writerow([t.setting.label, *vals, t.strategy, run,
+                        *(f"{x:.10g}" for x in metrics)])
+    return write_text_atomic(out / "sweep.csv", f.getvalue())
 
 
 def plot_sweep(csv_path: Path, png: Path) -> None:
@@ -211,5 +233,7 @@ def plot_sweep(csv_path: Path, png: Path) -> None:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle("sweep: mean over paired runs, bars = 95% confidence interval")
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, png, dpi=110)
+    finally:
+        plt.close(fig)

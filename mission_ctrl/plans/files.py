@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import secrets
 from pathlib import Path
 from typing import Any
@@ -45,12 +46,36 @@ def read_text(path: str | os.PathLike) -> str:
         raise PlanFormatError(str(path), f"byte {e.start}", "not UTF-8 text") from None
 
 
+MAX_JSON_DEPTH = 64  # arrays and objects inside each other; a .plan or GeoJSON file needs < 10
+_JSON_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
+
+
+def json_depth_problem(text: str) -> str | None:
+    """Why ``text`` nests too deep to be read safely (None if it does not)."""
+    depth = 0
+    for m in _JSON_TOKEN.finditer(text):
+        c = m.group()
+        if c in "[{":
+            depth += 1
+            if depth > MAX_JSON_DEPTH:
+                return f"JSON nested more than {MAX_JSON_DEPTH} levels deep"
+        elif c in "]}":
+            depth -= 1
+    return None
+
+
 def loads_json(text: str, source: str) -> Any:
-    """Strict JSON (NaN and Infinity refused); PlanFormatError naming ``source`` and the place."""
+    """Strict JSON (NaN and Infinity refused, nesting bounded by MAX_JSON_DEPTH);
+    PlanFormatError naming ``source`` and the place."""
     def no_constants(name: str) -> None:
         raise ValueError(f"{name} is not valid JSON")
+    problem = json_depth_problem(text)
+    if problem:
+        raise PlanFormatError(source, "", problem)
     try:
         return json.loads(text, parse_constant=no_constants)
+    except RecursionError:
+        raise PlanFormatError(source, "", "JSON nested too deep") from None
     except json.JSONDecodeError as e:
         raise PlanFormatError(source, f"line {e.lineno} column {e.colno}", f"invalid JSON: {e.msg}") from None
     except ValueError as e:

@@ -14,10 +14,22 @@ from .fleet import start_states
 from .grid import Grid, GridError, make_grid
 from .maps import CONFIRM_RULES
 from .planner import STRATEGIES, PlannerParams, Strategy
+from .reach_tables import BAND
 
 # fields a strategy variant ("cooperative:T=2:w_c=0") may override
 VARIANT_FIELDS = ("T", "w_f", "w_e", "w_t", "w_c", "pi_t", "pi_v", "force_offset", "force_cutoff")
 MAX_T = 8
+# Bounds on the size of a search, checked before anything is built. A grid of 10^6 cells
+# (1000 x 1000) takes about 2 GB and a few minutes to build its reach tables; the
+# benchmarks go to 500 x 500 with 500 UAVs. The longer side is at most MAX_ASPECT times the
+# shorter, so the map of a run stays drawable and legible (hence each side <= 10,000).
+MAX_CELLS = 1_000_000
+MAX_ASPECT = 100
+MAX_T_F = 100_000  # steps; the run keeps one row of metrics and one tie-break key per step
+# A grid with a side narrower than NARROW is planned with the full reach table (states x
+# cells entries, built in seconds up to about 500 cells, minutes beyond 1,000).
+NARROW = 3 * BAND
+MAX_NARROW_CELLS = 500
 
 
 @dataclass(frozen=True)
@@ -67,6 +79,17 @@ class SearchConfig:
             if getattr(self, key) < 4:
                 raise rule_broken(self, key, "the grid must be at least 4x4 "
                                   "(a 45-degree turn loop needs a 4x4 box)")
+        if self.Lx * self.Ly > MAX_CELLS:
+            raise ConfigError(f"Lx, Ly = {self.Lx}, {self.Ly}: {self.Lx * self.Ly:,} cells, at "
+                              f"most {MAX_CELLS:,} (Lx * Ly <= {MAX_CELLS:,})")
+        if min(self.Lx, self.Ly) < NARROW and self.Lx * self.Ly > MAX_NARROW_CELLS:
+            raise ConfigError(f"Lx, Ly = {self.Lx}, {self.Ly}: a grid narrower than {NARROW} "
+                              f"cells has at most {MAX_NARROW_CELLS} cells (it is planned with "
+                              "a full reach table)")
+        long, short = sorted((("Lx", self.Lx), ("Ly", self.Ly)), key=lambda kv: -kv[1])
+        if long[1] > MAX_ASPECT * short[1]:
+            raise rule_broken(self, long[0], f"at most {MAX_ASPECT} times {short[0]} = "
+                              f"{short[1]} (the longer side <= {MAX_ASPECT} x the shorter)")
 
     def check_sensor(self) -> None:
         check_probabilities(self, ("pc", "pf", "theta", "p0"))
@@ -83,8 +106,8 @@ class SearchConfig:
             raise rule_broken(self, "confirm", f"must be one of {', '.join(CONFIRM_RULES)}")
         if not 1 <= self.T <= MAX_T:
             raise rule_broken(self, "T", f"look-ahead depth must be in 1..{MAX_T}")
-        if self.T_f < 1:
-            raise rule_broken(self, "T_f", "at least one step")
+        if not 1 <= self.T_f <= MAX_T_F:
+            raise rule_broken(self, "T_f", f"mission length must be in 1..{MAX_T_F:,} steps")
         if self.force_offset <= 0:
             raise rule_broken(self, "force_offset", "must be > 0 (eq. 26 divides by "
                               "l_j + offset, and l_j can be 0)")
@@ -92,8 +115,15 @@ class SearchConfig:
             raise rule_broken(self, "force_cutoff", "must be >= 0 steps (0: off, the exact "
                               "rivaling force)")
 
+    def check_team_size(self) -> None:
+        """Start cells x_i = floor((i + 1/2) Lx / N) on y = 0 are distinct iff N <= Lx."""
+        if self.N > self.Lx:
+            raise rule_broken(self, "N", f"at most Lx = {self.Lx} UAVs (they start on distinct "
+                              "cells of the south edge)")
+
     def check_team(self) -> None:
         """The grid has viable states and the team's start states are viable."""
+        self.check_team_size()
         try:
             grid = self.grid()
         except GridError as e:
