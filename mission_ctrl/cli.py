@@ -103,10 +103,26 @@ class TransferFailed(Exception):
     """A mission transfer that did not complete: one line, exit status 1."""
 
 
+def signing_key_file(text: str) -> bytes:
+    """``--signing-key FILE``: the MAVLink 2 signing key it holds (as the fake autopilot's)."""
+    from .link.signing import SigningKeyError, load_signing_key
+
+    try:
+        return load_signing_key(text)
+    except SigningKeyError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def add_signing_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--signing-key", type=signing_key_file, metavar="FILE",
+                   help="sign every frame with MAVLink 2 signing and drop unsigned or badly "
+                   "signed ones; FILE holds 64 hex digits or a passphrase (its SHA-256)")
+
+
 def _vehicle_link(args: argparse.Namespace):
     from .link import GroundLink
 
-    link = GroundLink([args.connect], team=[args.sysid])
+    link = GroundLink([args.connect], team=[args.sysid], signing_key=args.signing_key)
     try:
         link.wait_heartbeats(args.timeout)
     except LinkError:
@@ -191,6 +207,7 @@ def add_ground_commands(sub: argparse._SubParsersAction) -> None:
         p.add_argument("--sysid", type=sysid, required=True, help="the vehicle's system id, 1..255")
         p.add_argument("--timeout", type=number(0.0, MAX_TIMEOUT_S, lo_open=True), default=10.0,
                        help=f"seconds to wait for the vehicle's heartbeat (at most {MAX_TIMEOUT_S:g})")
+        add_signing_arg(p)
         if name == "upload":
             p.add_argument("file", type=path_arg, help=".plan or .waypoints file")
             p.add_argument("--fence", action="store_true",

@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import Sequence
 
 from fake_autopilot.flavours import flavour_names
-from mission_ctrl.cli import (CliError, Parser, add_ground_commands, endpoint, number, path_arg,
-                              probability, run_command)
+from mission_ctrl.cli import (CliError, Parser, add_ground_commands, add_signing_arg, endpoint,
+                              number, path_arg, probability, run_command)
 
 from mission_ctrl.link.flavours import cli_names
 from mission_ctrl.plans.formats import format_names
@@ -121,6 +121,7 @@ def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--gcs", type=endpoint, metavar="ENDPOINT",
                    help="also show the team to a ground station, e.g. udpout:127.0.0.1:14550 "
                    "(QGroundControl) or udpout:127.0.0.1:14551 (MAVProxy --master=udpin:...)")
+    add_signing_arg(g)  # the built-in vehicles get the key too
     g.add_argument("--connect", type=endpoint, action="append", default=[], metavar="ENDPOINT",
                    help="fly external autopilots at these endpoints instead (repeatable)")
 
@@ -141,7 +142,8 @@ def _check_transport(args: argparse.Namespace) -> None:
     if args.transport == "direct":
         given = [o for o, v in (("--loss", args.loss), ("--latency-ms", args.latency_ms),
                                 ("--speedup", args.speedup), ("--gcs", args.gcs),
-                                ("--connect", args.connect)) if v]
+                                ("--connect", args.connect),
+                                ("--signing-key", args.signing_key)) if v]
         if given:
             raise CliError(f"{', '.join(given)}: only with --transport mavlink (the direct "
                            "transport has no link or clock to act on)")
@@ -157,7 +159,8 @@ def _loop_options(args: argparse.Namespace):
 
     return LoopOptions(lockstep=args.speedup is None, speedup=args.speedup or 10.0,
                        loss=args.loss, latency_ms=args.latency_ms, autopilot=args.autopilot,
-                       vehicle=args.vehicle, gcs=args.gcs, connect=tuple(args.connect))
+                       vehicle=args.vehicle, gcs=args.gcs, connect=tuple(args.connect),
+                       signing_key=args.signing_key)
 
 
 def cmd_run(args: argparse.Namespace) -> int:

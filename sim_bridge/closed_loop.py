@@ -47,6 +47,7 @@ class LoopOptions:
     # default: 0.3 s, or 4 x the injected latency plus 50 ms when that is shorter
     gcs: str | None = None  # a ground station endpoint that watches the team (udpout:HOST:PORT)
     connect: tuple[str, ...] = ()  # external autopilots instead of built-in ones
+    signing_key: bytes | None = None  # MAVLink 2 signing on every link (and built-in vehicle)
 
     def clock(self) -> Lockstep | FreeRunning:
         return Lockstep() if self.lockstep else FreeRunning(self.speedup)
@@ -120,7 +121,8 @@ def _summary_extra(source, link: GroundLink, ctl: SearchController, opts: LoopOp
         "error": error or source.error, "late_decisions": ctl.late,
         "effective_speedup": world["effective_speedup"],
         "link": {"received": c.received, "bad_data": c.bad_data,
-                 "unknown_system": c.unknown_system, "sent": c.sent},
+                 "unknown_system": c.unknown_system, "sent": c.sent, "unsigned": c.unsigned,
+                 "bad_signature": c.bad_signature, "replayed": c.replayed, "spoofed": c.spoofed},
         "faults": {"loss": opts.loss, "latency_ms": opts.latency_ms},
         "world": world["world"],
     }
@@ -128,7 +130,8 @@ def _summary_extra(source, link: GroundLink, ctl: SearchController, opts: LoopOp
 
 def _ground_link(sysids: list[int], opts: LoopOptions) -> tuple[GroundLink, list[int]]:
     """The ground's link, one loopback port per vehicle (told to ``opts.on_ports``)."""
-    link = GroundLink(["udpin:127.0.0.1:0" for _ in sysids], team=sysids, forward=opts.gcs)
+    link = GroundLink(["udpin:127.0.0.1:0" for _ in sysids], team=sysids, forward=opts.gcs,
+                      signing_key=opts.signing_key)
     ports = [ep.local_port for ep in link.transport.endpoints]
     if opts.on_ports:
         opts.on_ports(ports)

@@ -23,6 +23,7 @@ from typing import Any
 
 from coopsearch_dialect import ScanSender, mavlink
 from mission_ctrl.geo import GeoGrid
+from mission_ctrl.link.signing import sign_outgoing, stamp
 from mission_ctrl.link.transport import Endpoint
 
 from .scenario import Scenario
@@ -55,7 +56,8 @@ class ExternalBridge:
     """Relays N external vehicles to a ground link and plays the world for them."""
 
     def __init__(self, connects: list[str], s: Scenario, geo: GeoGrid, world: SimWorld,
-                 first_cells: list[tuple[int, int]]) -> None:
+                 first_cells: list[tuple[int, int]], signing_key: bytes | None = None) -> None:
+        self.signing_key = signing_key  # the bridge signs what it sends itself
         self.s, self.geo, self.world = s, geo, world
         self.first_cells = first_cells
         self.radius = geo.cell_size / 4
@@ -71,6 +73,7 @@ class ExternalBridge:
             g.bind(("127.0.0.1", 0))
             g.setblocking(False)
             self.vehicles.append(_Vehicle(ep, g))
+        self._ground_encoder = self._encoder(254, 1)  # the world as a ground station (254)
         self.thread = threading.Thread(target=self._loop, name="external-world", daemon=True)
 
     def sysids(self, timeout: float) -> list[int]:
@@ -144,7 +147,7 @@ class ExternalBridge:
                 continue
             if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and v.sysid is None:
                 v.sysid = m.get_srcSystem()
-                v.encoder = mavlink.MAVLink(None, srcSystem=v.sysid, srcComponent=SENSOR_COMPID)
+                v.encoder = self._encoder(v.sysid, SENSOR_COMPID)
             if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == v.sysid:
                 with self.lock:
                     v.lat, v.lon, v.alt = m.lat / 1e7, m.lon / 1e7, m.relative_alt / 1000.0
@@ -170,11 +173,21 @@ class ExternalBridge:
                         v.target = (lat, lon)
             self._to_vehicle(v, bytes(m.get_msgbuf()))
 
+    def _encoder(self, sysid: int, compid: int) -> Any:
+        enc = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        if self.signing_key is not None:
+            sign_outgoing(enc, self.signing_key)
+        return enc
+
+    def _pack(self, msg: Any, encoder: Any) -> bytes:
+        stamp(encoder)
+        frame = msg.pack(encoder)
+        encoder.seq = (encoder.seq + 1) % 256
+        return frame
+
     def _send_scan(self, v: _Vehicle, msg: Any) -> None:
         """A scan to the ground as the vehicle's own sensor component would send it."""
-        frame = msg.pack(v.encoder)
-        v.encoder.seq = (v.encoder.seq + 1) % 256
-        self._to_ground(v, frame)
+        self._to_ground(v, self._pack(msg, v.encoder))
 
     # -- the world ---------------------------------------------------------------------------
     def _world(self, i: int, v: _Vehicle, now: float) -> None:
@@ -187,7 +200,7 @@ class ExternalBridge:
                     v.terminated_at = now  # repeated until the vehicle stops flying
                     cmd = mavlink.MAVLink_command_long_message(
                         v.sysid, 1, mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 0, 1, 0, 0, 0, 0, 0, 0)
-                    self._to_vehicle(v, cmd.pack(mavlink.MAVLink(None, srcSystem=254, srcComponent=1)))
+                    self._to_vehicle(v, self._pack(cmd, self._ground_encoder))
                 return
             if v.target is None or v.lat is None or v.step > s.search.T_f or v.target == v.last_scanned:
                 return

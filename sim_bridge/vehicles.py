@@ -115,7 +115,8 @@ class BuiltInVehicles:
             endpoint=f"udpout:127.0.0.1:{port}", home=(float(lat), float(lon), geo.alt0),
             heading_deg=float(geo.yaw(heading)), scan_retry_s=self.retry_s,
             scan_retry_max_s=max(self.retry_s, min(0.5, 4 * self.retry_s)),
-            heartbeat_min_wall_s=self.clock.heartbeat_min_wall_s, faults=faults)
+            heartbeat_min_wall_s=self.clock.heartbeat_min_wall_s, faults=faults,
+            signing_key=o.signing_key)
 
     def start(self, ports: list[int]) -> None:
         starts = start_states(self.s.search.grid(), self.s.search.N)
@@ -154,7 +155,8 @@ class ExternalVehicles:
 
     def __init__(self, connect: tuple[str, ...], s: Scenario, sim: SimWorld, opts: Any) -> None:
         self.retry_s = opts.retry_s or 0.3  # an external link may be slower than loopback
-        self.bridge = ExternalBridge(list(connect), s, s.geo(), sim, first_cells_of(s))
+        self.bridge = ExternalBridge(list(connect), s, s.geo(), sim, first_cells_of(s),
+                                     signing_key=opts.signing_key)
         try:
             self.sysids = self.bridge.sysids(timeout=15.0)
         except TimeoutError as e:

@@ -218,26 +218,35 @@ def _consecutive_free_ports(n):
     raise RuntimeError("no free ports")
 
 
-def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path):
-    """Three fake-autopilot processes as the external vehicles (--connect)."""
+@pytest.mark.parametrize("keyed", [False, True], ids=["unsigned", "signed"])
+def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path, keyed):
+    """Three fake-autopilot processes as the external vehicles (--connect); signed: the
+    vehicles and the ground share a key, and the bridge signs the scans it makes."""
     import signal
     import subprocess
 
     base = _consecutive_free_ports(3)
+    key_args, key = [], None
+    if keyed:
+        key = bytes(range(32))
+        (tmp_path / "key").write_text(key.hex())
+        key_args = ["--signing-key", str(tmp_path / "key")]
     proc = subprocess.Popen(
         ["fake-autopilot", "--sysid", "11", "--autopilot", "ardupilot", "--count", "3",
          "--connect", f"udpout:127.0.0.1:{base}", "--speedup", "20", "--quiet",
-         "--home", "47.397742,8.545594,488"],
+         "--home", "47.397742,8.545594,488", *key_args],
         start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
     )
     try:
         s = sc.apply_sets(sc.preset("paper"), ["T_f=20", "pkill=0.6", "M=10"])
         summary, got = fly(tmp_path, "ext", s, "cooperative", 0, step_timeout=20.0,
-                           connect=tuple(f"udpin:127.0.0.1:{base + i}" for i in range(3)))
+                           connect=tuple(f"udpin:127.0.0.1:{base + i}" for i in range(3)),
+                           signing_key=key)
     finally:
         os.killpg(proc.pid, signal.SIGTERM)
         proc.wait(10)
     assert summary["error"] is None and summary["clock"] == "external"
+    assert summary["link"]["unsigned"] == summary["link"]["bad_signature"] == 0
     assert [v["sysid"] for v in summary["vehicles"]] == [11, 12, 13]
     assert int(got[-1][0]) == 20
     killed = {i for k, i, _ in summary["world"]["kills"] if k < 20}  # the last may be late
@@ -281,3 +290,14 @@ def test_lockstep_equals_direct_through_a_5_s_outage_of_every_vehicle(tmp_path):
     summary, got = fly(tmp_path, "outage5", s, "cooperative", 4, outages=outages)
     assert summary["error"] is None
     assert got == direct(tmp_path, s, "cooperative", 4)
+
+
+def test_a_signed_lockstep_run_equals_the_direct_run_and_refuses_nothing(tmp_path):
+    """Built-in vehicles and the ground share a signing key: every frame is signed, none
+    is refused, and the run is the direct one."""
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=12", "pkill=0.4"])
+    summary, got = fly(tmp_path, "signed", s, "cooperative", 5, signing_key=bytes(range(32)))
+    assert summary["error"] is None
+    assert got == direct(tmp_path, s, "cooperative", 5)
+    link = summary["link"]
+    assert link["unsigned"] == link["bad_signature"] == link["replayed"] == link["spoofed"] == 0

@@ -178,3 +178,32 @@ def test_a_watching_ground_station_is_relayed_unchanged_and_commands_only_with_t
     finally:
         link.close()
         gcs.close()
+
+
+@pytest.mark.parametrize("argv", [
+    ["sim_bridge.cli", "run", "--transport", "mavlink", "--steps", "3"],
+    ["sim_bridge.cli", "upload", "--connect", "udpin:127.0.0.1:9", "--sysid", "1", "x.plan"],
+    ["mission_ctrl.cli", "download", "--connect", "udpin:127.0.0.1:9", "--sysid", "1",
+     "--out", "x.plan"],
+])
+def test_every_command_that_talks_to_vehicles_takes_a_signing_key_and_refuses_a_bad_one(
+        tmp_path, argv):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", *argv, "--signing-key", str(tmp_path / "none")],
+                       capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "--signing-key" in lines[0] and "none" in lines[0] and "Traceback" not in r.stderr
+
+
+def test_the_direct_transport_refuses_a_signing_key(tmp_path):
+    import subprocess
+    import sys
+
+    (tmp_path / "k").write_text("passphrase")
+    r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--steps", "3",
+                        "--signing-key", str(tmp_path / "k"), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--signing-key" in r.stderr and "Traceback" not in r.stderr
