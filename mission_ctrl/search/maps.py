@@ -107,6 +107,24 @@ class SearchMaps:
             threat=threat,
         )
 
+    def apply_scans_in_order(self, runs: np.ndarray, cells: np.ndarray, readings: np.ndarray,
+                             pc: float, pf: float, theta: float, confirm: str = "sticky") -> None:
+        """Scans applied in the order given; several of one cell in one run one after
+        another (the k-th goes in round k; each round is one vectorised update)."""
+        runs, cells = np.asarray(runs, np.int64), np.asarray(cells, np.int64)
+        readings = np.asarray(readings, bool)
+        if runs.size == 0:
+            return
+        key = runs * self.threat.shape[-1] + cells
+        order = np.argsort(key, kind="stable")
+        first = np.r_[0, np.flatnonzero(np.diff(key[order])) + 1]
+        start = np.repeat(first, np.diff(np.r_[first, key.size]))
+        rank = np.empty_like(order)
+        rank[order] = np.arange(key.size) - start
+        for k in range(int(rank.max()) + 1):
+            sel = rank == k
+            self.apply_scan(runs[sel], cells[sel], readings[sel], pc, pf, theta, confirm)
+
     def apply_scan(
         self,
         run: np.ndarray,

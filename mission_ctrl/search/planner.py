@@ -145,6 +145,16 @@ def distinct_tree_cells(grid: Grid, states: np.ndarray, T: int) -> tuple[np.ndar
     return np.where(inside, uy * grid.Lx + ux, grid.n_cells), inside
 
 
+def of_vehicles(a: np.ndarray, who: np.ndarray | None) -> np.ndarray:
+    """The columns of ``a`` ``(R, N)`` of the vehicles ``who``: all (None), the same ones
+    in every run (``(n,)``), or its own per run (``(R, n)``: a UAV deciding on its own
+    knowledge, one run per UAV)."""
+    if who is None:
+        return a
+    who = np.asarray(who)
+    return a[:, who] if who.ndim == 1 else np.take_along_axis(a, who, axis=1)
+
+
 def decision_values(
     grid: Grid,
     params: PlannerParams,
@@ -155,7 +165,8 @@ def decision_values(
     who: np.ndarray | None = None,
 ) -> np.ndarray:
     """phi(x, y, t+1) of eq. 25 for the three candidate moves, ``(R, n, 3)``, of the
-    vehicles ``who`` (default: all N; the others still exert their rivaling force).
+    vehicles ``who`` (default: all N; ``(n,)``, or per run ``(R, n)``: see :func:`of_vehicles`;
+    the others still exert their rivaling force).
 
     Impossible moves are ``-inf``. Computed by a backward recursion over the look-ahead
     tree, ``V_m = g(c_m) + (1 - k(c_m)) max V_{m+1}``, with
@@ -165,7 +176,7 @@ def decision_values(
     """
     P, zeta = maps.target_probability, maps.confirmed
     R = committed.shape[0]
-    mine = committed if who is None else committed[:, who]
+    mine = of_vehicles(committed, who)
     N = mine.shape[1]
     C = grid.n_cells
     p = params
@@ -222,8 +233,7 @@ def decide(
 ) -> np.ndarray:
     """Next committed state of every vehicle (or of the vehicles ``who``), ``(R, n)``;
     dead vehicles keep theirs. ``keys`` are ``(R, n, 3)``."""
-    mine = committed if who is None else committed[:, who]
-    mine_alive = alive if who is None else alive[:, who]
+    mine, mine_alive = of_vehicles(committed, who), of_vehicles(alive, who)
     candidates = grid.succ[mine]  # (R, n, 3)
     if params.kind == "random":
         move = np.where(candidates != grid.sentinel, keys, -1.0).argmax(axis=-1)

@@ -61,12 +61,16 @@ def rivaling_force(
     ``reach`` looks up l, the least moves from a state to a cell (0 force where the cell
     cannot be reached); ``others`` ``(R, N)`` the committed next states of all vehicles,
     ``alive`` ``(R, N)``; ``cells`` ``(R, n, Q)`` the cells that vehicles ``who`` (default:
-    all N, in order) ask about. Returns ``(R, n, Q)``. Dead vehicles exert no force.
+    all N, in order; or per run, ``(R, n)``) ask about. Returns ``(R, n, Q)``. Dead vehicles exert no force.
     ``cutoff`` > 0 is the optional approximation: no force from more than that many moves.
     """
     R, N = others.shape
     who = np.arange(N) if who is None else np.asarray(who)
-    # f[r, j, i, q] = force of vehicle j on the q-th cell of vehicle who[i]
+    # f[r, j, i, q] = force of vehicle j on the q-th cell of vehicle who[i] (who[r, i])
     f = reach.force_pairs(others, cells, offset, cutoff)
-    mask = alive[:, :, None] & (np.arange(N)[:, None] != who[None, :])[None]  # (R, j, i)
+    if who.ndim == 1:
+        other = (np.arange(N)[:, None] != who[None, :])[None]  # (1, j, i)
+    else:
+        other = np.arange(N)[None, :, None] != who[:, None, :]  # (R, j, i)
+    mask = alive[:, :, None] & other
     return (f * mask[..., None]).sum(axis=1)

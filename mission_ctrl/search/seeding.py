@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-STREAMS = ("world", "sensor", "threat", "planner")
+STREAMS = ("world", "sensor", "threat", "planner", "comm")  # append only: indices are seeds
 
 
 def stream(seed: int, run: int, name: str) -> np.random.Generator:

@@ -53,6 +53,12 @@ class SearchSession:
         )
         return self.decided
 
+    def use_decisions(self, decided: np.ndarray) -> np.ndarray:
+        """Next committed states ``(R, N)`` decided elsewhere: by each UAV from its own
+        knowledge (:class:`~.knowledge.TeamKnowledge`), under the networked model."""
+        self.decided = np.asarray(decided, dtype=np.int64)
+        return self.decided
+
     def advance(self) -> np.ndarray:
         """Execute u(t): returns the cells entered ``(R, N)``."""
         assert self.decided is not None, "decide() before advance()"
@@ -64,23 +70,8 @@ class SearchSession:
                      readings: np.ndarray) -> None:
         """Readings of the given (run, vehicle) pairs, applied in the order given; scans
         of one cell in one run are applied one after another, as separate scans."""
-        runs, cells = np.asarray(runs, np.int64), np.asarray(cells, np.int64)
-        readings = np.asarray(readings, bool)
-        if runs.size == 0:
-            return
-        # the k-th scan of a (run, cell) goes in round k; each round is one vectorised update
-        key = runs * self.grid.n_cells + cells
-        order = np.argsort(key, kind="stable")
-        sorted_key = key[order]
-        first = np.r_[0, np.flatnonzero(np.diff(sorted_key)) + 1]
-        start = np.repeat(first, np.diff(np.r_[first, key.size]))
-        rank = np.empty_like(order)
-        rank[order] = np.arange(key.size) - start
         p = self.params
-        for k in range(int(rank.max()) + 1):
-            sel = rank == k
-            self.maps.apply_scan(runs[sel], cells[sel], readings[sel], p.pc, p.pf, p.theta,
-                                 self.confirm)
+        self.maps.apply_scans_in_order(runs, cells, readings, p.pc, p.pf, p.theta, self.confirm)
 
     def report_scan(self, vehicle: int, cell: int, reading: bool, run: int = 0) -> None:
         """One vehicle's reading of one cell."""

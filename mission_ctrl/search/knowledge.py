@@ -1,0 +1,140 @@
+"""What each UAV knows under the networked model: its own maps, its last-heard records.
+
+UAV i keeps its own P^i, chi^i, zeta^i and, for every other UAV j, the last record it
+heard: j's committed next state, the step it was sent, and whether j said it was
+terminated. It decides as the paper's planner does, from its own knowledge: its maps,
+the rivaling force of the UAVs it believes alive (from their recorded states), n-bar over
+those UAVs and itself. Observations reach it as the radio delivers them and are applied
+in (step, observer) order, each exactly once.
+
+Arrays carry a run axis and a knower axis: ``(R, N, ...)``. The planner sees R x N
+*virtual runs*, one per (run, UAV), each deciding for its own UAV only; so a whole team's
+knowledge is one vectorised decision, as the shared map's is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .grid import Grid
+from .maps import SearchMaps, uncertainty
+from .planner import PlannerParams, decide
+
+
+class TeamKnowledge:
+    """Per-UAV maps and records of R runs of N UAVs."""
+
+    def __init__(self, grid: Grid, params: PlannerParams, threat: np.ndarray, N: int,
+                 committed: np.ndarray, p0: float = 0.5, confirm: str = "sticky",
+                 steps: int = 0, relay: bool = False) -> None:
+        threat = np.atleast_2d(np.asarray(threat, float))
+        R = threat.shape[0]
+        self.grid, self.params, self.confirm, self.R, self.N = grid, params, confirm, R, N
+        self.maps = SearchMaps.initial(np.repeat(threat, N, axis=0), p0, 0.0, params.theta)
+        # the team launches together: every UAV knows every other's first committed state
+        self.rec_state = np.repeat(np.asarray(committed)[:, None, :], N, axis=1)  # (R, i, j)
+        self.rec_step = np.zeros((R, N, N), dtype=np.int64)
+        self.rec_term = np.zeros((R, N, N), dtype=bool)
+        self.relay = relay
+        # observations by step: where each UAV scanned and what it read
+        self.obs_cell = np.zeros((steps + 1, R, N), dtype=np.int64)
+        self.obs_read = np.zeros((steps + 1, R, N), dtype=bool)
+        self.obs_made = np.zeros((steps + 1, R, N), dtype=bool)
+        # known[s, r, i, j]: UAV i holds observation (s, j) (relay needs it; it also keeps
+        # each observation applied once); learned[s, r, i, j]: the step it learned it
+        self.known = np.zeros((steps + 1, R, N, N), dtype=bool)
+        self.learned = np.full((steps + 1, R, N, N), -1, dtype=np.int64)
+        self.rec_learned = np.full((R, N, N), -1, dtype=np.int64)  # when i got its record of j
+
+    # -- deciding --------------------------------------------------------------------------
+    def views(self, committed: np.ndarray, alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each UAV's view of the team, as virtual runs ``(R * N, N)``: committed states
+        (its own true one, the others' recorded) and who it believes alive (itself as it
+        is, the others unless they said they were terminated)."""
+        R, N = self.R, self.N
+        eye = np.eye(N, dtype=bool)[None]
+        states = np.where(eye, committed[:, None, :], self.rec_state)
+        believed = np.where(eye, alive[:, None, :], ~self.rec_term)
+        return states.reshape(R * N, N), believed.reshape(R * N, N)
+
+    def decide(self, committed: np.ndarray, alive: np.ndarray, t: int,
+               keys: np.ndarray) -> np.ndarray:
+        """Next committed states ``(R, N)``: each live UAV from its own knowledge (tie keys
+        ``(R, N, 3)``); dead ones keep theirs."""
+        R, N = self.R, self.N
+        states, believed = self.views(committed, alive)
+        who = np.tile(np.arange(N), R)[:, None]  # virtual run (r, i) decides for UAV i
+        d = decide(self.grid, self.params, self.maps, states, believed, t,
+                   keys.reshape(R * N, 1, 3), who=who)
+        return d.reshape(R, N)
+
+    # -- learning --------------------------------------------------------------------------
+    def observe(self, step: int, cells: np.ndarray, readings: np.ndarray, made: np.ndarray) -> None:
+        """The observations of step ``step`` (``(R, N)``; ``made``: who scanned)."""
+        self.obs_cell[step], self.obs_read[step], self.obs_made[step] = cells, readings, made
+
+    def apply(self, step: int, obs: tuple[np.ndarray, ...], recs: tuple[np.ndarray, ...]) -> None:
+        """At the end of step ``step``, what each UAV learns now: its own observation of
+        this step and the observations delivered to it, ``obs = (s, r, i, j)`` index arrays
+        (UAV i of run r gets observation (s, j)), applied in (step, observer) order, each
+        once; and records ``recs = (r, i, j, sent, state, terminated)``, kept where newer
+        than the one UAV i holds of UAV j."""
+        R, N = self.R, self.N
+        r0, i0 = np.nonzero(self.obs_made[step])
+        s = np.concatenate([np.full(r0.size, step), obs[0]]).astype(np.int64)
+        r = np.concatenate([r0, obs[1]]).astype(np.int64)
+        i = np.concatenate([i0, obs[2]]).astype(np.int64)
+        j = np.concatenate([i0, obs[3]]).astype(np.int64)
+        flat = ((s * R + r) * N + i) * N + j
+        flat, first = np.unique(flat, return_index=True)  # one copy of each
+        s, r, i, j = s[first], r[first], i[first], j[first]
+        fresh = ~self.known[s, r, i, j]
+        s, r, i, j = s[fresh], r[fresh], i[fresh], j[fresh]
+        order = np.lexsort((j, s, i, r))  # per knower: by (step, observer)
+        s, r, i, j = s[order], r[order], i[order], j[order]
+        p = self.params
+        self.maps.apply_scans_in_order(r * N + i, self.obs_cell[s, r, j], self.obs_read[s, r, j],
+                                       p.pc, p.pf, p.theta, self.confirm)
+        self.known[s, r, i, j] = True
+        self.learned[s, r, i, j] = step
+        rr, ii, jj, sent, state, term = recs
+        if rr.size:
+            # the newest candidate of each (r, i, j), and only if newer than the one held
+            key = (rr * N + ii) * N + jj
+            order = np.lexsort((sent, key))
+            last = np.r_[np.flatnonzero(np.diff(key[order])), key.size - 1]
+            pick = order[last]
+            rr, ii, jj = rr[pick], ii[pick], jj[pick]
+            sent, state, term = sent[pick], state[pick], term[pick]
+            newer = sent > self.rec_step[rr, ii, jj]
+            rr, ii, jj = rr[newer], ii[newer], jj[newer]
+            self.rec_state[rr, ii, jj] = state[newer]
+            self.rec_term[rr, ii, jj] = term[newer]
+            self.rec_step[rr, ii, jj] = sent[newer]
+            self.rec_learned[rr, ii, jj] = step
+
+    def relayed(self, step: int) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """What each UAV's message of step ``step`` carries beyond its own news, with relay:
+        the observations ``(s, r, k, j)`` and the records ``(r, k, j, sent, state,
+        terminated)`` that sender k first learned in the previous step."""
+        empty = np.zeros(0, dtype=np.int64)
+        if not self.relay or step < 1:
+            return (empty,) * 4, (empty, empty, empty, empty, empty, np.zeros(0, bool))
+        s, r, k, j = np.nonzero(self.learned[:step] == step - 1)
+        rr, kk, jj = np.nonzero(self.rec_learned == step - 1)
+        recs = (rr, kk, jj, self.rec_step[rr, kk, jj], self.rec_state[rr, kk, jj],
+                self.rec_term[rr, kk, jj])
+        return (s, r, k, j), recs
+
+    # -- reading ---------------------------------------------------------------------------
+    def local_uncertainty(self, alive: np.ndarray) -> np.ndarray:
+        """Mean over live UAVs of U on their own maps, per run (NaN with none alive)."""
+        u = uncertainty(self.maps.certainty).reshape(self.R, self.N)
+        n = alive.sum(axis=1)
+        return np.where(n > 0, (u * alive).sum(axis=1) / np.maximum(n, 1), np.nan)
+
+    def maps_of(self, run: int, uav: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """UAV ``uav``'s own P, chi, zeta in run ``run``."""
+        k = run * self.N + uav
+        m = self.maps
+        return m.target_probability[k], m.certainty[k], m.confirmed[k]

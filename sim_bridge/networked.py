@@ -1,0 +1,105 @@
+"""The direct runner under the networked model: every UAV decides from its own knowledge.
+
+Per step (MODEL.md, *Networked search*): every live UAV decides u(t+1) from its own maps
+and records; all execute u(t) and scan; the threats act; the fused map (every
+observation, in (step, observer) order: the shared map along the same paths) takes the
+scans, for the metrics; every UAV that scanned sends one message (its observation, its
+committed next state, whether it was shot down, and with relay what it first learned the
+step before), which the radio delivers to the live UAVs in range, ``comm_delay`` steps
+later; each UAV applies its own observation and what was delivered at the end of the step.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from mission_ctrl.search.knowledge import TeamKnowledge
+
+from .direct import DirectRun
+from .radio import CommConfig, Radio
+from .scenario import Scenario
+
+_EMPTY = np.zeros(0, dtype=np.int64)
+
+
+def _to_receivers(delivered: np.ndarray, r: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, ...]:
+    """For content entries held by sender ``k`` of run ``r``: (entry, receiver) pairs."""
+    e, i = np.nonzero(delivered[r, k])
+    return e, i
+
+
+class NetworkedRun(DirectRun):
+    """R runs of one strategy under a radio; :meth:`step` advances one time step."""
+
+    def __init__(self, scenario: Scenario, strategy: str, runs: Sequence[int],
+                 comm: CommConfig, seed: int | None = None) -> None:
+        super().__init__(scenario, strategy, runs, seed)
+        q, ses = scenario.search, self.session
+        self.comm = comm
+        self.knowledge = TeamKnowledge(self.grid, ses.params, self.world.threat, q.N,
+                                       ses.fleet.committed, q.p0, q.confirm, q.T_f + 1,
+                                       relay=comm.comm_relay)
+        self.radio = Radio(comm, self.seed, self.runs, q.N, q.Lx)
+        self.pending: dict[int, list[tuple]] = {}  # step to apply at -> messages
+        R = len(self.runs)
+        self.sent = np.zeros(R, dtype=np.int64)  # messages of the last step, per run
+        self.delivered = np.zeros(R, dtype=np.int64)
+
+    def metrics(self) -> dict[str, np.ndarray]:
+        m = super().metrics()
+        m["local_uncertainty"] = self.knowledge.local_uncertainty(self.session.alive)
+        m["messages_sent"], m["messages_delivered"] = self.sent.copy(), self.delivered.copy()
+        return m
+
+    def step(self) -> None:
+        ses, t, kn = self.session, self.session.t, self.knowledge
+        ses.use_decisions(kn.decide(ses.fleet.committed, ses.fleet.alive, t, self.keys[:, t]))
+        cells = ses.advance()
+        scanned = ses.alive
+        readings, killed = self.world.on_arrivals(t + 1, cells)
+        r, i = np.nonzero(scanned)  # run-major, UAV order: the fused map
+        ses.report_scans(r, i, cells[r, i], readings[r, i])
+        ses.report_loss(scanned & killed)
+        k = t + 1
+        kn.observe(k, cells, readings, scanned)
+        delivered = self.radio.deliveries(cells, scanned, ses.alive)
+        self.sent, self.delivered = scanned.sum(axis=1), delivered.sum(axis=(1, 2))
+        message = self._message(k, delivered, scanned, scanned & killed)
+        self.pending.setdefault(k + self.comm.comm_delay, []).append(message)
+        self._apply(k)
+        ses.end_step()
+
+    def _message(self, k: int, delivered: np.ndarray, scanned: np.ndarray,
+                 shot: np.ndarray) -> tuple:
+        """What the messages of step ``k`` bring to each receiver: observations
+        ``(s, r, i, j)`` and records ``(r, i, j, sent, state, terminated)``."""
+        ses, kn = self.session, self.knowledge
+        (rs, rr, rk, rj), (qr, qk, qj, qsent, qstate, qterm) = kn.relayed(k)
+        sr, sk = np.nonzero(scanned)  # senders: every UAV that scanned, shot down or not
+        # observations: each sender's own, then what it relays
+        os_ = np.concatenate([np.full(sr.size, k), rs])
+        or_, ok_, oj = np.concatenate([sr, rr]), np.concatenate([sk, rk]), np.concatenate([sk, rj])
+        e, i = _to_receivers(delivered, or_, ok_)
+        obs = (os_[e], or_[e], i, oj[e])
+        # records: each sender's own (its committed next state, shot down or not), relayed ones
+        state, term = ses.fleet.committed, shot
+        cr = np.concatenate([sr, qr])
+        ck = np.concatenate([sk, qk])
+        cj = np.concatenate([sk, qj])
+        csent = np.concatenate([np.full(sr.size, k), qsent])
+        cstate = np.concatenate([state[sr, sk], qstate])
+        cterm = np.concatenate([term[sr, sk], qterm])
+        e, i = _to_receivers(delivered, cr, ck)
+        recs = (cr[e], i, cj[e], csent[e], cstate[e], cterm[e])
+        return obs, recs
+
+    def _apply(self, k: int) -> None:
+        msgs = self.pending.pop(k, [])
+        if not msgs:
+            self.knowledge.apply(k, (_EMPTY,) * 4, (_EMPTY,) * 5 + (np.zeros(0, bool),))
+            return
+        obs = tuple(np.concatenate([m[0][n] for m in msgs]) for n in range(4))
+        recs = tuple(np.concatenate([m[1][n] for m in msgs]) for n in range(6))
+        self.knowledge.apply(k, obs, recs)

@@ -1,0 +1,65 @@
+"""The radio between UAVs under the networked model: range, loss, delay, relay.
+
+A message of sender k reaches receiver i if i is within ``comm_range`` cells of k
+(Chebyshev distance between their cells after the step's moves) and a loss draw says so:
+one uniform per sender, receiver and step, from a stream of its own (``comm``), drawn
+every step whether used or not, so one run's draws do not depend on what the planner
+did. Delivery is applied ``comm_delay`` steps later (the runner queues it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from mission_ctrl.config import rule_broken
+from mission_ctrl.search.seeding import stream
+
+
+@dataclass(frozen=True)
+class CommConfig:
+    """The radio's scenario keys (defaults: perfect communication, the paper's)."""
+
+    comm_range: float = math.inf  # cells, Chebyshev; 0: same cell only
+    comm_loss: float = 0.0  # probability one message is lost for one receiver
+    comm_delay: int = 0  # steps before a message is applied
+    comm_relay: bool = False  # messages carry what the sender learned the step before
+
+    @property
+    def perfect(self) -> bool:
+        """Every message reaches every UAV at once: the shared map of the paper."""
+        return self.comm_range == math.inf and self.comm_loss == 0.0 and self.comm_delay == 0
+
+    def check(self) -> None:
+        if math.isnan(self.comm_range) or self.comm_range < 0:
+            raise rule_broken(self, "comm_range", "must be >= 0 cells (inf: unlimited)")
+        if not 0.0 <= self.comm_loss <= 1.0:
+            raise rule_broken(self, "comm_loss", "a probability must be in [0, 1]")
+        if self.comm_delay < 0:
+            raise rule_broken(self, "comm_delay", "must be >= 0 steps")
+        if not isinstance(self.comm_relay, bool):
+            raise rule_broken(self, "comm_relay", "must be true or false")
+
+
+class Radio:
+    """Which messages of one step reach whom, for R runs of N UAVs on a grid Lx wide."""
+
+    def __init__(self, cfg: CommConfig, seed: int, runs: Sequence[int], N: int, Lx: int) -> None:
+        self.cfg, self.N, self.Lx = cfg, N, Lx
+        self.rngs = [stream(seed, int(r), "comm") for r in runs]
+        self.sent = 0
+        self.delivered = 0
+
+    def deliveries(self, cells: np.ndarray, senders: np.ndarray,
+                   receivers: np.ndarray) -> np.ndarray:
+        """``(R, N_sender, N_receiver)``: the sender's message reaches the receiver."""
+        u = np.stack([g.random((self.N, self.N)) for g in self.rngs])
+        x, y = cells % self.Lx, cells // self.Lx
+        dist = np.maximum(np.abs(x[:, :, None] - x[:, None, :]),
+                          np.abs(y[:, :, None] - y[:, None, :]))
+        ok = (dist <= self.cfg.comm_range) & (u >= self.cfg.comm_loss)
+        ok &= senders[:, :, None] & receivers[:, None, :] & ~np.eye(self.N, dtype=bool)[None]
+        return ok
