@@ -26,8 +26,9 @@ class ConfigError(ValueError):
 
 
 def field_types(cls: type) -> dict[str, str]:
-    """Field name -> annotation text of a configuration dataclass."""
-    return {f.name: str(f.type) for f in fields(cls)}
+    """Field name -> how its values are read: the ``kind`` in the field's metadata (e.g.
+    ``float_or_inf``), else its annotation text."""
+    return {f.name: f.metadata.get("kind", str(f.type)) for f in fields(cls)}
 
 
 def parse_value(text: str) -> Any:
@@ -50,6 +51,10 @@ def coerce(key: str, kind: str, value: Any) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{key}: must be a string (got {value!r})")
         return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: must be true or false (got {value!r})")
+        return value
     if kind.startswith("tuple"):
         if isinstance(value, str):
             value = [v for v in value.split(",") if v.strip()]
@@ -59,8 +64,9 @@ def coerce(key: str, kind: str, value: Any) -> Any:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{key}: must be a number (got {value!r})")
     value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f"{key}: must be finite (got {value!r})")
+    if not math.isfinite(value) and not (kind == "float_or_inf" and value == math.inf):
+        raise ConfigError(f"{key}: must be finite (got {value!r})"
+                          if kind != "float_or_inf" else f"{key}: must be a number or inf (got {value!r})")
     return value
 
 

@@ -23,7 +23,8 @@ from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
 from .output import RunWriter, plot_map, write_flown_paths
-from .scenario import Scenario
+from .radio import comm_of
+from .scenario import Scenario, ScenarioError
 from .vehicles import BuiltInVehicles, ExternalVehicles, FreeRunning, Lockstep
 from .world import SimWorld
 
@@ -138,6 +139,15 @@ def _ground_link(sysids: list[int], opts: LoopOptions) -> tuple[GroundLink, list
     return link, ports
 
 
+def _run_scenario(scenario: Scenario, strategy: str, seed: int, opts: LoopOptions) -> Scenario:
+    """The scenario of this one run (N: the external vehicles' number, if any)."""
+    if not comm_of(scenario.comm, strategy).perfect:
+        raise ScenarioError("comm_range, comm_loss, comm_delay: the networked model runs with "
+                            "--transport direct; over MAVLink it is not built yet")
+    s = scenario.for_run(strategy, seed)
+    return s.with_values(N=len(opts.connect)) if opts.connect else s
+
+
 def _vehicle_source(s: Scenario, sim: SimWorld, seed: int, opts: LoopOptions):
     if opts.connect:
         return ExternalVehicles(opts.connect, s, sim, opts)
@@ -159,9 +169,7 @@ def run_mavlink(
     each, N = their number, free-running); otherwise built-in fake autopilots.
     """
     opts = opts or LoopOptions()
-    s = scenario.for_run(strategy, seed)
-    if opts.connect:
-        s = s.with_values(N=len(opts.connect))
+    s = _run_scenario(scenario, strategy, seed, opts)
     sim = SimWorld(s, seed)
     writer = RunWriter(out, s)
     try:

@@ -8,7 +8,7 @@ is the same whether it is computed alone or in a batch.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
+from .radio import split_variant
 from .scenario import Scenario
 from .world import SimWorld, World, world_draws
 
@@ -34,6 +35,11 @@ class RunMetrics:
     uncertainty: np.ndarray  # U(t), eq. 28
     alive: np.ndarray  # UAVs alive
     paths: np.ndarray | None = None  # (R, T_f + 1, N) state of each UAV, if recorded
+    # under the networked model (None with perfect communication): mean U of the live
+    # UAVs' own maps, and the messages of each step
+    local_uncertainty: np.ndarray | None = None
+    messages_sent: np.ndarray | None = None
+    messages_delivered: np.ndarray | None = None
 
     def final(self) -> dict[str, np.ndarray]:
         return {m: getattr(self, m)[:, -1] for m in METRICS}
@@ -53,7 +59,8 @@ class DirectRun:
         self.runs, self.worlds, self.is_target = self.world.runs, self.world.worlds, self.world.is_target
         self.grid = make_grid(s.Lx, s.Ly)
         self.session = SearchSession(
-            self.grid, s.strategy_params(strategy), self.world.threat, s.N, s.p0, s.confirm
+            self.grid, s.strategy_params(split_variant(strategy)[0]), self.world.threat, s.N,
+            s.p0, s.confirm
         )
         self.keys = np.stack([tie_keys(self.seed, int(r), s.T_f, s.N) for r in self.runs])
 
@@ -76,35 +83,6 @@ class DirectRun:
         ses.end_step()
 
 
-def run_batch(
-    scenario: Scenario,
-    strategy: str,
-    runs: Sequence[int],
-    seed: int | None = None,
-    record_paths: bool = False,
-    on_step: Callable[[int], None] | None = None,
-) -> RunMetrics:
-    """Run ``strategy`` on the given run indices of ``seed`` (default: the scenario's)."""
-    run = DirectRun(scenario, strategy, runs, seed)
-    R, T_f, N = len(run.runs), scenario.search.T_f, scenario.search.N
-    out = {m: np.zeros((R, T_f + 1)) for m in METRICS}
-    paths = np.zeros((R, T_f + 1, N), dtype=np.int64) if record_paths else None
-
-    def record(t: int) -> None:
-        for m, v in run.metrics().items():
-            out[m][:, t] = v
-        if paths is not None:
-            paths[:, t] = run.session.fleet.current
-
-    record(0)
-    for t in range(T_f):
-        run.step()
-        record(t + 1)
-        if on_step is not None:
-            on_step(t + 1)
-    return RunMetrics(runs=run.runs, paths=paths, **out)
-
-
 def run_reference(
     scenario: Scenario, strategy: str, run: int, seed: int | None = None
 ) -> RunMetrics:
@@ -116,7 +94,7 @@ def run_reference(
     seed = scenario.experiment.seed if seed is None else seed
     N, T_f = s.N, s.T_f
     grid = make_grid(s.Lx, s.Ly)
-    params = s.strategy_params(strategy)
+    params = s.strategy_params(split_variant(strategy)[0])
     world = World.draw(scenario, seed, run)
     is_target = world.target_mask
     K = world.threat

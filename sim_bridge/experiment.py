@@ -23,7 +23,7 @@ import numpy as np
 from mission_ctrl.config import ConfigError
 from mission_ctrl.plans.files import write_text_atomic
 
-from .direct import METRICS, RunMetrics, run_batch
+from .batch import METRICS, NET_METRICS, RunMetrics, run_batch
 from .output import record_plot_error, save_figure, set_status
 from .scenario import Scenario, validate
 
@@ -31,6 +31,9 @@ SUMMARY_COLUMNS = (
     "strategy", "t", "runs", "found_mean", "found_std", "true_mean", "false_mean",
     "uncertainty_mean", "uncertainty_std", "alive_mean",
 )
+# added when a strategy flies under the networked model (empty for shared-map strategies,
+# whose UAVs all hold the fused map)
+NET_SUMMARY_COLUMNS = ("local_uncertainty_mean",)
 RUNS_COLUMNS = ("strategy", "run", "found", "true", "false", "uncertainty", "alive")
 ABLATION = ("cooperative:w_c=0", "cooperative:T=1", "cooperative:T=2", "cooperative:T=4")
 BATCH = 64  # runs stepped together; bounds memory, amortises numpy overhead
@@ -69,6 +72,10 @@ class StrategyResult:
                 "uncertainty_std": m.uncertainty[:, t].std(ddof=ddof),
                 "alive_mean": m.alive[:, t].mean(),
             })
+            if m.local_uncertainty is not None:  # networked: the mean over runs with UAVs
+                lu = m.local_uncertainty[:, t]
+                rows[-1]["local_uncertainty_mean"] = lu[~np.isnan(lu)].mean() if (
+                    ~np.isnan(lu)).any() else math.nan
         return rows
 
     def run_rows(self) -> list[dict]:
@@ -99,9 +106,10 @@ def run_strategy(
     for lo in range(0, scenario.experiment.runs, batch):
         runs = range(lo, min(lo + batch, scenario.experiment.runs))
         parts.append(run_batch(scenario, strategy, runs, on_step=on_step))
+    names = METRICS + (NET_METRICS if parts[0].local_uncertainty is not None else ())
     merged = RunMetrics(
         runs=np.concatenate([p.runs for p in parts]),
-        **{m: np.concatenate([getattr(p, m) for p in parts]) for m in METRICS},
+        **{m: np.concatenate([getattr(p, m) for p in parts]) for m in names},
     )
     return StrategyResult(strategy, merged)
 
@@ -117,7 +125,7 @@ def _csv_text(columns: Sequence[str], rows: list[dict]) -> str:
     w = csv.writer(buf)
     w.writerow(columns)
     for row in rows:
-        w.writerow([_fmt(row[c]) for c in columns])
+        w.writerow([_fmt(row.get(c, "")) for c in columns])
     return buf.getvalue()
 
 
@@ -139,7 +147,9 @@ class ExperimentWriter:
     def add(self, result: StrategyResult) -> None:
         self.summary_rows += result.summary_rows()
         self.run_rows += result.run_rows()
-        write_text_atomic(self.out / "summary.csv", _csv_text(SUMMARY_COLUMNS, self.summary_rows))
+        columns = SUMMARY_COLUMNS + (NET_SUMMARY_COLUMNS if any(
+            NET_SUMMARY_COLUMNS[0] in r for r in self.summary_rows) else ())
+        write_text_atomic(self.out / "summary.csv", _csv_text(columns, self.summary_rows))
         write_text_atomic(self.out / "runs.csv", _csv_text(RUNS_COLUMNS, self.run_rows))
         self.done.append(result.strategy)
         set_status(self.out, strategies_done=self.done)

@@ -22,6 +22,7 @@ from .radio import CommConfig, Radio
 from .scenario import Scenario
 
 _EMPTY = np.zeros(0, dtype=np.int64)
+NET_METRICS = ("local_uncertainty", "messages_sent", "messages_delivered")
 
 
 def _to_receivers(delivered: np.ndarray, r: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, ...]:

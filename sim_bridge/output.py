@@ -140,6 +140,7 @@ class RunWriter:
     out: Path
     scenario: Scenario
     rows: list[dict] = field(default_factory=list)
+    columns: tuple[str, ...] = RUN_COLUMNS  # and the networked model's, when it runs
 
     def __post_init__(self) -> None:
         self.out = Path(self.out)
@@ -147,14 +148,14 @@ class RunWriter:
         set_status(self.out, "run", "running")
         write_text_atomic(self.out / "config.toml", self.scenario.to_toml())
         path = self.out / "run.csv"
-        write_text_atomic(path, csv_line(RUN_COLUMNS))  # the header, never a half-made file
+        write_text_atomic(path, csv_line(self.columns))  # the header, never a half-made file
         self._f = open(path, "ab", buffering=0)  # unbuffered: one write per row
 
     def row(self, t: int, metrics: dict[str, Any]) -> None:
         """One step's metrics (run 0 of the session's arrays)."""
-        r = {"t": t, **{k: np.asarray(metrics[k]).reshape(-1)[0] for k in RUN_COLUMNS[1:]}}
+        r = {"t": t, **{k: np.asarray(metrics[k]).reshape(-1)[0] for k in self.columns[1:]}}
         self.rows.append(r)
-        self._f.write(csv_line([_fmt(r[c]) for c in RUN_COLUMNS]).encode())
+        self._f.write(csv_line([_fmt(r[c]) for c in self.columns]).encode())
 
     def close(self) -> None:
         if not self._f.closed:
@@ -165,7 +166,7 @@ class RunWriter:
         doc = {
             "scenario": self.scenario.name,
             "steps_done": int(final.get("t", 0)),
-            "final": {k: (float(v) if k == "uncertainty" else int(v))
+            "final": {k: (float(v) if "uncertainty" in k else int(v))
                       for k, v in final.items() if k != "t"},
             **data,
         }

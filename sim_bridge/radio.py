@@ -10,8 +10,8 @@ did. Delivery is applied ``comm_delay`` steps later (the runner queues it).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -23,7 +23,8 @@ from mission_ctrl.search.seeding import stream
 class CommConfig:
     """The radio's scenario keys (defaults: perfect communication, the paper's)."""
 
-    comm_range: float = math.inf  # cells, Chebyshev; 0: same cell only
+    comm_range: float = field(default=math.inf, metadata={"kind": "float_or_inf"})  # cells,
+    # Chebyshev; 0: same cell only; inf: unlimited
     comm_loss: float = 0.0  # probability one message is lost for one receiver
     comm_delay: int = 0  # steps before a message is applied
     comm_relay: bool = False  # messages carry what the sender learned the step before
@@ -42,6 +43,29 @@ class CommConfig:
             raise rule_broken(self, "comm_delay", "must be >= 0 steps")
         if not isinstance(self.comm_relay, bool):
             raise rule_broken(self, "comm_relay", "must be true or false")
+
+
+COMM_KEYS = ("comm_range", "comm_loss", "comm_delay", "comm_relay")
+
+
+def split_variant(spec: str) -> tuple[str, dict[str, Any]]:
+    """``cooperative:T=2:comm_range=4`` -> (``cooperative:T=2``, {comm_range: 4.0}): the
+    radio's keys of a strategy variant apart from the planner's (values as text)."""
+    name, *parts = str(spec).strip().split(":")
+    mine = [p for p in parts if p.partition("=")[0] in COMM_KEYS]
+    rest = [p for p in parts if p not in mine]
+    return ":".join([name, *rest]), dict(p.split("=", 1) for p in mine)
+
+
+def comm_of(base: CommConfig, spec: str) -> CommConfig:
+    """The radio of a strategy variant: the scenario's, with the variant's comm keys."""
+    from mission_ctrl.config import coerce, field_types, parse_value
+
+    kinds = field_types(CommConfig)
+    changes = {k: coerce(k, kinds[k], parse_value(v)) for k, v in split_variant(spec)[1].items()}
+    comm = replace(base, **changes)
+    comm.check()
+    return comm
 
 
 class Radio:

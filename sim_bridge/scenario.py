@@ -28,8 +28,12 @@ from mission_ctrl.config import (ConfigError, check_probabilities, coerce, field
                                  parse_value, rule_broken, unknown_key)
 from mission_ctrl.geo import GeoGrid, Placement
 from mission_ctrl.search.config import (MAX_ASPECT, MAX_CELLS, MAX_T, MAX_T_F, VARIANT_FIELDS,
-                                        SearchConfig, parse_strategy)
+                                        SearchConfig)
+from mission_ctrl.search.config import parse_strategy as _parse_planner_strategy
 from mission_ctrl.search.maps import ATTACK_METRICS
+from mission_ctrl.search.planner import Strategy
+
+from .radio import CommConfig, comm_of, split_variant
 
 ScenarioError = ConfigError
 MAX_RUNS = 100_000  # Monte Carlo runs of one strategy (the paper: 50; the sweep benchmark: 1,667)
@@ -37,6 +41,18 @@ __all__ = ["ExperimentConfig", "MAX_ASPECT", "MAX_CELLS", "MAX_RUNS", "MAX_T", "
            "Scenario", "ScenarioError", "VARIANT_FIELDS", "WorldConfig", "apply_sets",
            "from_dict", "load", "parse_strategy", "parse_values", "preset", "presets", "strategy_list",
            "validate"]
+
+
+def parse_strategy(spec: str) -> tuple[Strategy, dict[str, Any]]:
+    """A strategy spec with the planner's variant keys and the radio's
+    (``cooperative:T=2:comm_range=4``): the strategy and all its overrides."""
+    planner, comm = split_variant(spec)
+    strategy, overrides = _parse_planner_strategy(planner)
+    try:
+        comm_of(CommConfig(), spec)
+    except ConfigError as e:
+        raise ConfigError(f"strategies: {e} in {spec!r}") from None
+    return strategy, {**overrides, **comm}
 
 
 @dataclass(frozen=True)
@@ -86,7 +102,7 @@ class ExperimentConfig:
 
 
 PARTS: dict[str, type] = {
-    "search": SearchConfig, "world": WorldConfig, "placement": Placement,
+    "search": SearchConfig, "world": WorldConfig, "comm": CommConfig, "placement": Placement,
     "experiment": ExperimentConfig,
 }
 # every key of a scenario file, in the order files are written, and the part that owns it
@@ -94,6 +110,7 @@ KEYS: tuple[tuple[str, str], ...] = (
     ("name", ""),
     *((k, "search") for k in ("Lx", "Ly", "N")),
     *((k, "world") for k in ("targets", "M", "phi", "attack_metric", "pkill")),
+    *((k, "comm") for k in ("comm_range", "comm_loss", "comm_delay", "comm_relay")),
     *((k, "search") for k in ("pc", "pf", "theta", "confirm", "p0", "T", "T_f", "w_f", "w_e",
                               "w_t", "w_c", "pi_t", "pi_v", "force_offset", "force_cutoff")),
     *((k, "placement") for k in ("lat0", "lon0", "cell_size", "heading", "altitude")),
@@ -110,6 +127,7 @@ class Scenario:
     name: str = "paper"
     search: SearchConfig = field(default_factory=SearchConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
+    comm: CommConfig = field(default_factory=CommConfig)
     placement: Placement = field(default_factory=Placement)
     experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
 
@@ -155,6 +173,7 @@ def validate(s: Scenario) -> Scenario:
     s.world.check_pkill()
     s.search.check_sensor()
     s.world.check(s.search.cells)
+    s.comm.check()
     s.search.check_planner()
     s.placement.check()
     s.experiment.check()

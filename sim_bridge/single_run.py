@@ -10,8 +10,10 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from .batch import make_run
 from .direct import DirectRun
-from .output import RunWriter, plot_map, set_status, write_flown_paths
+from .networked import NET_METRICS, NetworkedRun
+from .output import RUN_COLUMNS, RunWriter, plot_map, set_status, write_flown_paths
 from .scenario import Scenario
 
 
@@ -51,8 +53,9 @@ def run_direct(
 ) -> dict:
     """Fly one direct run; returns the summary written to ``summary.json``."""
     s = scenario.for_run(strategy, seed)
-    run = DirectRun(s, strategy, [0], seed)
-    writer = RunWriter(out, s)
+    run = make_run(s, strategy, [0], seed)
+    networked = isinstance(run, NetworkedRun)
+    writer = RunWriter(out, s, columns=RUN_COLUMNS + (NET_METRICS if networked else ()))
     N, T_f = s.search.N, s.search.T_f
     grid, ses = run.grid, run.session
     cells = [[int(grid.cell_of[ses.fleet.current[0, i]])] for i in range(N)]

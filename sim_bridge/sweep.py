@@ -27,7 +27,7 @@ import numpy as np
 
 from mission_ctrl.plans.files import write_text_atomic
 
-from .direct import METRICS, run_batch
+from .batch import METRICS, run_batch
 from .output import save_figure
 from .scenario import Scenario, ScenarioError, from_dict, parse_values
 

@@ -109,3 +109,75 @@ def test_a_delay_applies_news_that_many_steps_later():
     # another UAV's observation of step 1 is learned at the end of step 3, one's own at once
     assert int(kn.learned[1, 0, 0, 0]) == 1 and int(kn.learned[1, 0, 0, 1]) == 3
     assert kn.rec_step[0, 0, 1] == 6  # at step 8 the newest record of UAV 1 is step 6's
+
+
+def test_on_a_tiled_grid_too_the_per_uav_machinery_with_perfect_radio_is_the_shared_planner():
+    s = paper("Lx=40", "Ly=36", "N=8", "T_f=25")
+    shared = DirectRun(s, "cooperative", range(2))
+    net = NetworkedRun(s, "cooperative", range(2), CommConfig(comm_range=1e9))
+    for _ in range(25):
+        shared.step()
+        net.step()
+    for m in METRICS:
+        np.testing.assert_array_equal(shared.metrics()[m], net.metrics()[m])
+
+
+def test_the_radio_keys_are_scenario_keys_variant_keys_and_refused_when_bad():
+    s = sc.apply_sets(sc.preset("paper"), ["comm_range=4", "comm_loss=0.25", "comm_delay=1",
+                                           "comm_relay=true"])
+    assert s.comm == CommConfig(4.0, 0.25, 1, True)
+    assert sc.apply_sets(s, ["comm_range=inf"]).comm.comm_range == math.inf
+    s2 = sc.apply_sets(sc.preset("paper"), ["strategies=cooperative:comm_range=2:T=2"])
+    from sim_bridge.radio import comm_of
+
+    assert comm_of(s2.comm, s2.experiment.strategies[0]) == CommConfig(comm_range=2.0)
+    assert s2.search.strategy_params("cooperative:T=2").T == 2
+    for bad, words in ((["comm_range=-1"], "comm_range = -1.0: must be >= 0"),
+                       (["comm_loss=1.5"], "comm_loss = 1.5: a probability"),
+                       (["comm_delay=-2"], "comm_delay = -2: must be >= 0"),
+                       (["comm_relay=1"], "comm_relay: must be true or false"),
+                       (["comm_rang=3"], "did you mean 'comm_range'"),
+                       (["strategies=cooperative:comm_loss=2"], "comm_loss = 2.0")):
+        with pytest.raises(sc.ScenarioError, match=words):
+            sc.apply_sets(sc.preset("paper"), bad)
+
+
+def test_with_the_default_radio_the_shared_runner_runs_and_the_files_keep_their_columns(tmp_path):
+    from sim_bridge.batch import make_run
+    from sim_bridge.single_run import run_direct
+
+    s = paper("T_f=10")
+    assert type(make_run(s, "cooperative", [0])) is DirectRun
+    assert type(make_run(s, "cooperative:comm_range=3", [0])) is NetworkedRun
+    run_direct(s, "cooperative", 0, tmp_path / "a")
+    assert (tmp_path / "a" / "run.csv").read_text().splitlines()[0] == (
+        "t,found,true,false,uncertainty,alive")
+    run_direct(sc.apply_sets(s, ["comm_range=3"]), "cooperative", 0, tmp_path / "b")
+    lines = (tmp_path / "b" / "run.csv").read_text().splitlines()
+    assert lines[0] == ("t,found,true,false,uncertainty,alive,local_uncertainty,"
+                        "messages_sent,messages_delivered")
+    assert len(lines) == 12 and lines[2].split(",")[7] == "5"  # every UAV sends at step 1
+
+
+def test_an_experiment_with_a_networked_variant_adds_the_local_uncertainty_column(tmp_path):
+    from sim_bridge.experiment import run_experiment
+
+    s = paper("T_f=8", "runs=3", "strategies=cooperative,cooperative:comm_range=2")
+    run_experiment(s, tmp_path)
+    rows = (tmp_path / "summary.csv").read_text().splitlines()
+    assert rows[0].endswith(",alive_mean,local_uncertainty_mean")
+    shared = [r for r in rows[1:] if r.startswith("cooperative,")]
+    net = [r for r in rows[1:] if r.startswith("cooperative:comm_range=2,")]
+    assert all(r.endswith(",") for r in shared) and len(net) == 9
+    assert all(0.0 < float(r.rsplit(",", 1)[1]) <= 1.0 for r in net)
+
+
+def test_over_mavlink_the_networked_model_is_refused_up_front_not_ignored(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
+                        "--set", "comm_range=3", "--steps", "3", "--out", str(tmp_path / "x")],
+                       capture_output=True, text=True, timeout=60)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and "comm_range" in lines[0], r.stderr

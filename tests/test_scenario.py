@@ -136,7 +136,12 @@ def test_a_config_toml_written_before_the_configuration_split_loads_and_is_writt
     old = Path(__file__).parent / "data" / "config-before-restructure.toml"
     s = sc.load(old)
     assert s == sc.preset("paper")
-    assert s.to_toml() == old.read_text(encoding="utf-8")
+    # written the same, but for the radio's keys (added since, at their defaults)
+    new_lines = s.to_toml().splitlines()
+    radio = {f"{k} = {v}" for k, v in (("comm_range", "inf"), ("comm_loss", "0.0"),
+                                         ("comm_delay", "0"), ("comm_relay", "false"))}
+    assert [ln for ln in new_lines if ln not in radio] == old.read_text(encoding="utf-8").splitlines()
+    assert radio <= set(new_lines)
     assert s.search.T_f == 250 and s.world.pkill == 0.2 and s.placement.cell_size == 30.0
 
 

@@ -1,0 +1,55 @@
+"""Batches of runs of one strategy: the shared-map runner, or the networked one when the
+strategy's radio is not perfect (``comm_*`` keys of the scenario or of the variant)."""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .direct import METRICS, DirectRun, RunMetrics
+from .networked import NET_METRICS, NetworkedRun
+from .radio import comm_of
+from .scenario import Scenario
+
+__all__ = ["METRICS", "NET_METRICS", "RunMetrics", "make_run", "run_batch"]
+
+
+def make_run(scenario: Scenario, strategy: str, runs: Sequence[int],
+             seed: int | None = None) -> DirectRun:
+    """The runner of ``strategy``: shared maps with perfect communication (the paper's,
+    exactly), per-UAV maps and the radio otherwise."""
+    comm = comm_of(scenario.comm, strategy)
+    if comm.perfect:
+        return DirectRun(scenario, strategy, runs, seed)
+    return NetworkedRun(scenario, strategy, runs, comm, seed)
+
+
+def run_batch(
+    scenario: Scenario,
+    strategy: str,
+    runs: Sequence[int],
+    seed: int | None = None,
+    record_paths: bool = False,
+    on_step: Callable[[int], None] | None = None,
+) -> RunMetrics:
+    """Run ``strategy`` on the given run indices of ``seed`` (default: the scenario's)."""
+    run = make_run(scenario, strategy, runs, seed)
+    R, T_f, N = len(run.runs), scenario.search.T_f, scenario.search.N
+    names = METRICS + (NET_METRICS if isinstance(run, NetworkedRun) else ())
+    out = {m: np.zeros((R, T_f + 1)) for m in names}
+    paths = np.zeros((R, T_f + 1, N), dtype=np.int64) if record_paths else None
+
+    def record(t: int) -> None:
+        for m, v in run.metrics().items():
+            out[m][:, t] = v
+        if paths is not None:
+            paths[:, t] = run.session.fleet.current
+
+    record(0)
+    for t in range(T_f):
+        run.step()
+        record(t + 1)
+        if on_step is not None:
+            on_step(t + 1)
+    return RunMetrics(runs=run.runs, paths=paths, **out)
