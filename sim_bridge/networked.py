@@ -47,6 +47,13 @@ class NetworkedRun(DirectRun):
         R = len(self.runs)
         self.sent = np.zeros(R, dtype=np.int64)  # messages of the last step, per run
         self.delivered = np.zeros(R, dtype=np.int64)
+        # per UAV, over the run: messages sent, received, observations relayed; the mean
+        # absolute difference of its P from the fused map (summed over its live steps)
+        N = q.N
+        self.sent_by, self.received_by = np.zeros((R, N), np.int64), np.zeros((R, N), np.int64)
+        self.relayed_by = np.zeros((R, N), np.int64)
+        self.disagreement = np.zeros((R, N))
+        self.live_steps = np.zeros((R, N), np.int64)
 
     def metrics(self) -> dict[str, np.ndarray]:
         m = super().metrics()
@@ -67,10 +74,30 @@ class NetworkedRun(DirectRun):
         kn.observe(k, cells, readings, scanned)
         delivered = self.radio.deliveries(cells, scanned, ses.alive)
         self.sent, self.delivered = scanned.sum(axis=1), delivered.sum(axis=(1, 2))
+        self.sent_by += scanned
+        self.received_by += delivered.sum(axis=1)
         message = self._message(k, delivered, scanned, scanned & killed)
         self.pending.setdefault(k + self.comm.comm_delay, []).append(message)
         self._apply(k)
+        self._inspect()
         ses.end_step()
+
+    def _inspect(self) -> None:
+        """Per-UAV disagreement with the fused map, for the live ones."""
+        R, N = self.sent_by.shape
+        own = self.knowledge.maps.target_probability.reshape(R, N, -1)
+        fused = self.session.maps.target_probability[:, None, :]
+        alive = self.session.alive
+        self.disagreement += np.where(alive, np.abs(own - fused).mean(axis=-1), 0.0)
+        self.live_steps += alive
+
+    def network_summary(self, run: int = 0) -> list[dict]:
+        """What ``summary.json`` says of each UAV's radio in run ``run``."""
+        steps = np.maximum(self.live_steps[run], 1)
+        return [{"sent": int(self.sent_by[run, i]), "received": int(self.received_by[run, i]),
+                 "relayed_observations": int(self.relayed_by[run, i]),
+                 "mean_map_disagreement": float(self.disagreement[run, i] / steps[i])}
+                for i in range(self.sent_by.shape[1])]
 
     def _message(self, k: int, delivered: np.ndarray, scanned: np.ndarray,
                  shot: np.ndarray) -> tuple:
@@ -78,6 +105,8 @@ class NetworkedRun(DirectRun):
         ``(s, r, i, j)`` and records ``(r, i, j, sent, state, terminated)``."""
         ses, kn = self.session, self.knowledge
         (rs, rr, rk, rj), (qr, qk, qj, qsent, qstate, qterm) = kn.relayed(k)
+        carried = scanned[rr, rk]  # what a sender of this step relays
+        np.add.at(self.relayed_by, (rr[carried], rk[carried]), 1)
         sr, sk = np.nonzero(scanned)  # senders: every UAV that scanned, shot down or not
         # observations: each sender's own, then what it relays
         os_ = np.concatenate([np.full(sr.size, k), rs])

@@ -117,6 +117,11 @@ def _finish(run: DirectRun, writer: RunWriter, strategy: str, seed: int, cells: 
             for i in range(s.search.N)
         ],
     })
+    if isinstance(run, NetworkedRun):  # each UAV's radio and how far its map strayed
+        for v, net in zip(summary["vehicles"], run.network_summary()):
+            v["network"] = net
+        summary = writer.summary({k: v for k, v in summary.items()
+                                  if k not in ("scenario", "steps_done", "final")})
     plot_map(
         writer.out / "map.png", run.grid, s, ses.maps.target_probability[0],
         ses.maps.confirmed[0], run.is_target[0], world.threats, cells,

@@ -181,3 +181,23 @@ def test_over_mavlink_the_networked_model_is_refused_up_front_not_ignored(tmp_pa
                        capture_output=True, text=True, timeout=60)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 2 and len(lines) == 1 and "comm_range" in lines[0], r.stderr
+
+
+def test_summary_json_says_what_each_uavs_radio_did_and_how_far_its_map_strayed(tmp_path):
+    import json
+
+    from sim_bridge.single_run import run_direct
+
+    s = paper("T_f=20", "M=0", "comm_range=3", "comm_relay=true")
+    run_direct(s, "cooperative", 1, tmp_path / "n")
+    vehicles = json.loads((tmp_path / "n" / "summary.json").read_text())["vehicles"]
+    for v in vehicles:
+        net = v["network"]
+        assert net["sent"] == 20  # no threats: every UAV scans and sends every step
+        assert 0 <= net["received"] <= 4 * 20
+        assert net["mean_map_disagreement"] > 0.0  # range 3: nobody hears everything
+    assert sum(v["network"]["received"] for v in vehicles) > 0
+    assert sum(v["network"]["relayed_observations"] for v in vehicles) > 0
+    run_direct(paper("T_f=5"), "cooperative", 1, tmp_path / "s")
+    shared = json.loads((tmp_path / "s" / "summary.json").read_text())["vehicles"]
+    assert all("network" not in v for v in shared)
