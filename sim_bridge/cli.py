@@ -32,6 +32,7 @@ from mission_ctrl.link.flavours import cli_names
 from mission_ctrl.plans.formats import format_names
 
 from . import scenario as sc
+from .sweep_plot import plot_against
 from .output import out_folder, plot_warning
 from .single_run import guarded, run_mission
 
@@ -203,6 +204,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     s = _resolve(args, {"runs": args.runs, "seed": args.seed,
                         "strategies": sc.strategy_list(args.strategies)})
     vary = sw.parse_vary(args.vary)
+    if [k for k in args.plot if k not in dict(vary)]:
+        raise CliError(f"--plot {args.plot}: each key must be one of --vary {[k for k, _ in vary]}")
     if args.scheduler:
         ex = sw.Executor("dask", args.workers, args.scheduler)
     else:
@@ -224,11 +227,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         path = sw.run_sweep(s, vary, out, ex, on_task=on_task)
     finally:
         bar.close()
-    try:
-        sw.plot_sweep(path, out / "sweep.png")
-    except Exception as e:  # the sweep's data are complete without its figure
-        print(f"coopsearch: warning: sweep.png not drawn ({type(e).__name__}: {e})",
-              file=sys.stderr)
+    for key, png in [(None, "sweep.png")] + [(k, f"sweep-{k}.png") for k in args.plot]:
+        try:  # the sweep's data are complete without its figures
+            sw.plot_sweep(path, out / png) if key is None else plot_against(path, key, out / png)
+        except Exception as e:
+            print(f"coopsearch: warning: {png} not drawn ({type(e).__name__}: {e})", file=sys.stderr)
     print(f"{time.perf_counter() - t0:.1f} s; wrote {path} and {out / 'sweep.png'}")
     return 0
 
@@ -330,6 +333,8 @@ def _add_sweep(sub) -> None:
     _add_scenario_args(p)
     p.add_argument("--vary", action="append", required=True, metavar="KEY=V1,V2,...",
                    help="values of one scenario key (repeatable), e.g. --vary w_c=0,0.5,1")
+    p.add_argument("--plot", action="append", default=[], metavar="KEY",
+                   help="also draw sweep-KEY.png: the measures against this varied key")
     p.add_argument("--runs", type=int)
     p.add_argument("--seed", type=int)
     p.add_argument("--strategies", metavar="LIST")

@@ -129,3 +129,17 @@ def test_a_sweep_on_a_dask_scheduler_over_tcp_gives_the_same_csv(tmp_path):
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(5)
+
+
+def test_a_sweep_plots_its_measures_against_a_varied_key_and_refuses_another(tmp_path):
+    args = [sys.executable, "-m", "sim_bridge.cli", "sweep", "--runs", "3", "--set", "T_f=10",
+            "--strategies", "cooperative", "--vary", "comm_range=1,inf", "--workers", "1",
+            "-q", "--out"]
+    r = subprocess.run([*args, str(tmp_path / "a"), "--plot", "comm_range"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    png = tmp_path / "a" / "sweep-comm_range.png"
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+    r = subprocess.run([*args, str(tmp_path / "b"), "--plot", "T"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2 and "--plot" in r.stderr and not (tmp_path / "b" / "sweep.csv").exists()
