@@ -54,6 +54,7 @@ class NetworkedRun(DirectRun):
         self.relayed_by = np.zeros((R, N), np.int64)
         self.disagreement = np.zeros((R, N))
         self.live_steps = np.zeros((R, N), np.int64)
+        self.inspect = False  # track the maps' disagreement (single runs: summary.json)
 
     def metrics(self) -> dict[str, np.ndarray]:
         m = super().metrics()
@@ -79,7 +80,8 @@ class NetworkedRun(DirectRun):
         message = self._message(k, delivered, scanned, scanned & killed)
         self.pending.setdefault(k + self.comm.comm_delay, []).append(message)
         self._apply(k)
-        self._inspect()
+        if self.inspect:
+            self._inspect()
         ses.end_step()
 
     def _inspect(self) -> None:

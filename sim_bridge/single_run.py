@@ -55,6 +55,8 @@ def run_direct(
     s = scenario.for_run(strategy, seed)
     run = make_run(s, strategy, [0], seed)
     networked = isinstance(run, NetworkedRun)
+    if networked:
+        run.inspect = True
     writer = RunWriter(out, s, columns=RUN_COLUMNS + (NET_METRICS if networked else ()))
     N, T_f = s.search.N, s.search.T_f
     grid, ses = run.grid, run.session

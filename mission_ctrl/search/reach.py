@@ -87,9 +87,24 @@ class Reach:
             u, j = np.nonzero((far <= cutoff) & (cell < C)[:, None])
             fu = np.zeros((len(uniq), N))
             fu[u, j] = self.force(src[u, j], cell[u], offset, cutoff)
+        elif R > 1 and (shared := self._shared_sources(others, run, cell, offset)) is not None:
+            fu = shared
         else:  # one run: every vehicle against every cell by blocks, the fastest
             fu = self.force(src, cell[:, None], offset, cutoff)  # (U, N)
         return np.moveaxis(fu[inv.reshape(-1)].reshape(cells.shape + (N,)), -1, 1)
+
+    def _shared_sources(self, others: np.ndarray, run: np.ndarray, cell: np.ndarray,
+                        offset: float) -> np.ndarray | None:
+        """Forces ``(U, N)`` of the sources of each asked (run, cell), looked up once per
+        distinct (source state, cell) by blocks, when runs share most of their sources
+        (the UAVs of one team, each deciding from its own records): exact, the same values
+        as pair by pair; None where that would look up more than it saves."""
+        states, sinv = np.unique(others, return_inverse=True)
+        cells, cinv = np.unique(cell, return_inverse=True)
+        if states.size * cells.size > 8 * cell.size * others.shape[1]:  # blocks: ~10x faster
+            return None
+        table = self.force(states[None, :], cells[:, None], offset)  # (cells, states)
+        return table[cinv[:, None], sinv.reshape(others.shape)[run]]
 
     @property
     def nbytes(self) -> int:
