@@ -17,13 +17,16 @@ from typing import Any, Callable
 import numpy as np
 
 from mission_ctrl.control import ControlConfig, SearchController, StepReport, prepare_team, return_team
+from mission_ctrl.control.loop import Networked
 from mission_ctrl.link import GroundLink, LinkError
 from mission_ctrl.search.fleet import start_states
+from mission_ctrl.search.knowledge import TeamKnowledge
 from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
-from .output import RunWriter, plot_map, write_flown_paths
-from .radio import comm_of
+from .networked import NET_METRICS
+from .output import RUN_COLUMNS, RunWriter, plot_map, write_flown_paths
+from .radio import CommConfig, Radio, comm_of, split_variant
 from .scenario import Scenario, ScenarioError
 from .vehicles import BuiltInVehicles, ExternalVehicles, FreeRunning, Lockstep
 from .world import SimWorld
@@ -58,19 +61,27 @@ class _Flight:
     """One mission's state: the session, what each vehicle flew, the folder."""
 
     def __init__(self, s: Scenario, strategy: str, seed: int, sim: SimWorld, sysids: list[int],
-                 writer: RunWriter) -> None:
+                 writer: RunWriter, comm: CommConfig) -> None:
         q = s.search
         self.s, self.strategy, self.seed, self.sim, self.sysids = s, strategy, seed, sim, sysids
         self.grid, self.writer = q.grid(), writer
-        self.session = SearchSession(self.grid, q.strategy_params(strategy), sim.threat[0], q.N,
-                                     q.p0, q.confirm)
+        params = q.strategy_params(split_variant(strategy)[0])
+        self.session = SearchSession(self.grid, params, sim.threat[0], q.N, q.p0, q.confirm)
         self.keys = tie_keys(seed, 0, q.T_f, q.N)
+        self.network = None if comm.perfect else Networked(
+            TeamKnowledge(self.grid, params, sim.threat, q.N, self.session.fleet.committed,
+                          q.p0, q.confirm, q.T_f + 1, relay=comm.comm_relay),
+            Radio(comm, seed, [0], q.N, q.Lx).deliveries, comm.comm_delay)
         starts = start_states(self.grid, q.N)
         self.start_cells = [self.grid.decode(int(x))[:2] for x in starts]
         self.cells_flown: list[list[int]] = [[int(self.grid.cell_of[x])] for x in starts]
 
     def on_step(self, t: int, ses: SearchSession, rep: StepReport) -> dict:
         m = ses.metrics(self.sim.is_target)
+        if self.network is not None:  # the networked model's columns, as the direct run's
+            net = self.network
+            m["local_uncertainty"] = net.knowledge.local_uncertainty(ses.alive)
+            m["messages_sent"], m["messages_delivered"] = [net.sent], [net.delivered]
         self.writer.row(t, m)
         if t > 0:
             lost_now = {self.sysids.index(x) for x in rep.lost}  # still over the cell they died in
@@ -141,9 +152,10 @@ def _ground_link(sysids: list[int], opts: LoopOptions) -> tuple[GroundLink, list
 
 def _run_scenario(scenario: Scenario, strategy: str, seed: int, opts: LoopOptions) -> Scenario:
     """The scenario of this one run (N: the external vehicles' number, if any)."""
-    if not comm_of(scenario.comm, strategy).perfect:
-        raise ScenarioError("comm_range, comm_loss, comm_delay: the networked model runs with "
-                            "--transport direct; over MAVLink it is not built yet")
+    if not comm_of(scenario.comm, strategy).perfect and (opts.connect or not opts.lockstep):
+        raise ScenarioError("comm_range, comm_loss, comm_delay: over MAVLink the networked "
+                            "model runs in lockstep with the built-in vehicles (not yet "
+                            "free-running or with --connect)")
     s = scenario.for_run(strategy, seed)
     return s.with_values(N=len(opts.connect)) if opts.connect else s
 
@@ -171,17 +183,18 @@ def run_mavlink(
     opts = opts or LoopOptions()
     s = _run_scenario(scenario, strategy, seed, opts)
     sim = SimWorld(s, seed)
-    writer = RunWriter(out, s)
+    comm = comm_of(s.comm, strategy)
+    writer = RunWriter(out, s, columns=RUN_COLUMNS + (() if comm.perfect else NET_METRICS))
     try:
         source = _vehicle_source(s, sim, seed, opts)
     except LinkError:
         writer.close()
         raise
     link, ports = _ground_link(source.sysids, opts)
-    flight = _Flight(s, strategy, seed, sim, source.sysids, writer)
+    flight = _Flight(s, strategy, seed, sim, source.sysids, writer, comm)
     cfg = _control_config(source, opts)
     ctl = SearchController(link, s.geo(), flight.session, source.sysids, flight.keys,
-                           s.search.T_f, cfg)
+                           s.search.T_f, cfg, network=flight.network)
 
     def on_step(t: int, ses: SearchSession, rep: StepReport) -> None:
         m = flight.on_step(t, ses, rep)

@@ -21,14 +21,7 @@ from .direct import DirectRun
 from .radio import CommConfig, Radio
 from .scenario import Scenario
 
-_EMPTY = np.zeros(0, dtype=np.int64)
 NET_METRICS = ("local_uncertainty", "messages_sent", "messages_delivered")
-
-
-def _to_receivers(delivered: np.ndarray, r: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, ...]:
-    """For content entries held by sender ``k`` of run ``r``: (entry, receiver) pairs."""
-    e, i = np.nonzero(delivered[r, k])
-    return e, i
 
 
 class NetworkedRun(DirectRun):
@@ -43,7 +36,6 @@ class NetworkedRun(DirectRun):
                                        ses.fleet.committed, q.p0, q.confirm, q.T_f + 1,
                                        relay=comm.comm_relay)
         self.radio = Radio(comm, self.seed, self.runs, q.N, q.Lx)
-        self.pending: dict[int, list[tuple]] = {}  # step to apply at -> messages
         R = len(self.runs)
         self.sent = np.zeros(R, dtype=np.int64)  # messages of the last step, per run
         self.delivered = np.zeros(R, dtype=np.int64)
@@ -71,15 +63,12 @@ class NetworkedRun(DirectRun):
         r, i = np.nonzero(scanned)  # run-major, UAV order: the fused map
         ses.report_scans(r, i, cells[r, i], readings[r, i])
         ses.report_loss(scanned & killed)
-        k = t + 1
-        kn.observe(k, cells, readings, scanned)
         delivered = self.radio.deliveries(cells, scanned, ses.alive)
         self.sent, self.delivered = scanned.sum(axis=1), delivered.sum(axis=(1, 2))
         self.sent_by += scanned
         self.received_by += delivered.sum(axis=1)
-        message = self._message(k, delivered, scanned, scanned & killed)
-        self.pending.setdefault(k + self.comm.comm_delay, []).append(message)
-        self._apply(k)
+        self.relayed_by += kn.exchange(t + 1, cells, readings, scanned, scanned & killed,
+                                       ses.fleet.committed, delivered, self.comm.comm_delay)
         if self.inspect:
             self._inspect()
         ses.end_step()
@@ -100,38 +89,3 @@ class NetworkedRun(DirectRun):
                  "relayed_observations": int(self.relayed_by[run, i]),
                  "mean_map_disagreement": float(self.disagreement[run, i] / steps[i])}
                 for i in range(self.sent_by.shape[1])]
-
-    def _message(self, k: int, delivered: np.ndarray, scanned: np.ndarray,
-                 shot: np.ndarray) -> tuple:
-        """What the messages of step ``k`` bring to each receiver: observations
-        ``(s, r, i, j)`` and records ``(r, i, j, sent, state, terminated)``."""
-        ses, kn = self.session, self.knowledge
-        (rs, rr, rk, rj), (qr, qk, qj, qsent, qstate, qterm) = kn.relayed(k)
-        carried = scanned[rr, rk]  # what a sender of this step relays
-        np.add.at(self.relayed_by, (rr[carried], rk[carried]), 1)
-        sr, sk = np.nonzero(scanned)  # senders: every UAV that scanned, shot down or not
-        # observations: each sender's own, then what it relays
-        os_ = np.concatenate([np.full(sr.size, k), rs])
-        or_, ok_, oj = np.concatenate([sr, rr]), np.concatenate([sk, rk]), np.concatenate([sk, rj])
-        e, i = _to_receivers(delivered, or_, ok_)
-        obs = (os_[e], or_[e], i, oj[e])
-        # records: each sender's own (its committed next state, shot down or not), relayed ones
-        state, term = ses.fleet.committed, shot
-        cr = np.concatenate([sr, qr])
-        ck = np.concatenate([sk, qk])
-        cj = np.concatenate([sk, qj])
-        csent = np.concatenate([np.full(sr.size, k), qsent])
-        cstate = np.concatenate([state[sr, sk], qstate])
-        cterm = np.concatenate([term[sr, sk], qterm])
-        e, i = _to_receivers(delivered, cr, ck)
-        recs = (cr[e], i, cj[e], csent[e], cstate[e], cterm[e])
-        return obs, recs
-
-    def _apply(self, k: int) -> None:
-        msgs = self.pending.pop(k, [])
-        if not msgs:
-            self.knowledge.apply(k, (_EMPTY,) * 4, (_EMPTY,) * 5 + (np.zeros(0, bool),))
-            return
-        obs = tuple(np.concatenate([m[0][n] for m in msgs]) for n in range(4))
-        recs = tuple(np.concatenate([m[1][n] for m in msgs]) for n in range(6))
-        self.knowledge.apply(k, obs, recs)

@@ -172,12 +172,13 @@ def test_an_experiment_with_a_networked_variant_adds_the_local_uncertainty_colum
     assert all(0.0 < float(r.rsplit(",", 1)[1]) <= 1.0 for r in net)
 
 
-def test_over_mavlink_the_networked_model_is_refused_up_front_not_ignored(tmp_path):
+def test_free_running_the_networked_model_is_refused_up_front_not_ignored(tmp_path):
     import subprocess
     import sys
 
     r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
-                        "--set", "comm_range=3", "--steps", "3", "--out", str(tmp_path / "x")],
+                        "--speedup", "10", "--set", "comm_range=3", "--steps", "3",
+                        "--out", str(tmp_path / "x")],
                        capture_output=True, text=True, timeout=60)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 2 and len(lines) == 1 and "comm_range" in lines[0], r.stderr

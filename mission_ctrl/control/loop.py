@@ -31,6 +31,7 @@ from coopsearch_dialect import Scan, mavlink
 from ..geo import GeoGrid
 from ..link import GroundLink, action, telemetry
 from ..link.liveness import LivenessPolicy, Loss, LossReason
+from ..search.knowledge import TeamKnowledge
 from ..search.session import SearchSession
 from .team import ControlConfig
 
@@ -46,6 +47,20 @@ class StepReport:
 OnStep = Callable[[int, SearchSession, StepReport], None]
 
 
+@dataclass
+class Networked:
+    """Each vehicle's own planner under a radio (the networked model), in a lockstep
+    search: its knowledge, and the radio that says whose news reaches whom
+    (``deliveries(cells, senders, receivers) -> (1, sender, receiver)``, played by the
+    simulator from the cells the vehicles report)."""
+
+    knowledge: TeamKnowledge
+    deliveries: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    delay: int = 0
+    sent: int = 0  # messages of the last step
+    delivered: int = 0
+
+
 class SearchController:
     """The search loop for a team flying one :class:`SearchSession` (R = 1).
 
@@ -55,8 +70,9 @@ class SearchController:
 
     def __init__(self, link: GroundLink, geo: GeoGrid, session: SearchSession,
                  sysids: Sequence[int], keys: np.ndarray, T_f: int,
-                 cfg: ControlConfig | None = None) -> None:
+                 cfg: ControlConfig | None = None, network: Networked | None = None) -> None:
         assert session.R == 1 and len(sysids) == session.N
+        self.network = network
         self.link, self.geo, self.session = link, geo, session
         self.sysids, self.keys, self.T_f = list(sysids), keys, T_f
         self.cfg = cfg or ControlConfig()
@@ -195,11 +211,36 @@ class StrictScheduler:
 
     def _apply_scans(self, step: int) -> None:
         ctl = self.ctl
+        N, Lx = ctl.session.N, ctl.session.grid.Lx
+        seen = (np.zeros((1, N), np.int64), np.zeros((1, N), bool), np.zeros((1, N), bool))
         for i in np.flatnonzero(ctl.session.alive[0]):
             scan = ctl.scans.pop((step, i), None)
             if scan is not None:
                 ctl._report(i, scan)
+                seen[0][0, i], seen[1][0, i] = scan.cell_y * Lx + scan.cell_x, bool(scan.detection)
+                seen[2][0, i] = True
         self.applied = step
+        self.seen = seen  # cells, readings, who scanned: the news of this step
+
+    def _exchange(self, k: int, lost: list[int]) -> None:
+        """The networked model's messages of step ``k``, once its deaths are known."""
+        net, ses = self.ctl.network, self.ctl.session
+        cells, readings, scanned = self.seen
+        shot = np.zeros_like(scanned)
+        shot[0, lost] = True
+        shot &= scanned
+        delivered = net.deliveries(cells, scanned, ses.alive)
+        net.knowledge.exchange(k, cells, readings, scanned, shot, ses.fleet.committed,
+                               delivered, net.delay)
+        net.sent, net.delivered = int(scanned.sum()), int(delivered.sum())
+
+    def _decide(self, t: int) -> np.ndarray:
+        ctl, ses = self.ctl, self.ctl.session
+        if ctl.network is None:
+            return ses.decide(ctl.keys[t])
+        kn = ctl.network.knowledge
+        return ses.use_decisions(kn.decide(ses.fleet.committed, ses.fleet.alive, t,
+                                           ctl.keys[t][None]))
 
     def _report_step(self, t: int, lost: list[int], on_step: OnStep | None) -> None:
         ctl = self.ctl
@@ -212,9 +253,11 @@ class StrictScheduler:
         ctl.begin()
         for t in range(ctl.T_f):
             lost = self._wait_step(t + 1)  # deaths of step t: no scan of step t + 1
+            if t > 0 and ctl.network is not None:
+                self._exchange(t, lost)
             if t > 0:
                 self._report_step(t, lost, on_step)
-            decided = ses.decide(ctl.keys[t])
+            decided = self._decide(t)
             for i in np.flatnonzero(ses.alive[0]):
                 ctl._send_state(i, int(decided[0, i]))
             ses.advance()
@@ -222,7 +265,10 @@ class StrictScheduler:
             ses.end_step()
         # deaths of the last step: a survivor reports one more scan (the world stops
         # shooting after T_f), a shot-down vehicle does not
-        self._report_step(ctl.T_f, self._wait_step(ctl.T_f + 1), on_step)
+        lost = self._wait_step(ctl.T_f + 1)
+        if ctl.network is not None:
+            self._exchange(ctl.T_f, lost)
+        self._report_step(ctl.T_f, lost, on_step)
 
 
 class FreeScheduler:

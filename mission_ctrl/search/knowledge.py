@@ -45,6 +45,7 @@ class TeamKnowledge:
         self.known = np.zeros((steps + 1, R, N, N), dtype=bool)
         self.learned = np.full((steps + 1, R, N, N), -1, dtype=np.int64)
         self.rec_learned = np.full((R, N, N), -1, dtype=np.int64)  # when i got its record of j
+        self.pending: dict[int, list[tuple]] = {}  # step to apply at -> delivered news
 
     # -- deciding --------------------------------------------------------------------------
     def views(self, committed: np.ndarray, alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -125,6 +126,46 @@ class TeamKnowledge:
         recs = (rr, kk, jj, self.rec_step[rr, kk, jj], self.rec_state[rr, kk, jj],
                 self.rec_term[rr, kk, jj])
         return (s, r, k, j), recs
+
+    # -- the messages of a step --------------------------------------------------------------
+    def exchange(self, k: int, cells: np.ndarray, readings: np.ndarray, scanned: np.ndarray,
+                 shot: np.ndarray, committed: np.ndarray, delivered: np.ndarray,
+                 delay: int = 0) -> np.ndarray:
+        """Step ``k``'s news, all ``(R, N)`` (``delivered``: ``(R, sender, receiver)``, as
+        the radio decided): every UAV that scanned sends its observation, its committed
+        next state and whether it was shot down (with relay, also what it first learned
+        the step before); what reaches a receiver is applied ``delay`` steps later, its own
+        observation at once. Returns how many observations each sender relayed."""
+        self.observe(k, cells, readings, scanned)
+        obs, recs, relayed = self._messages(k, delivered, scanned, shot, committed)
+        self.pending.setdefault(k + delay, []).append((obs, recs))
+        msgs = self.pending.pop(k, [])
+        none = (np.zeros(0, np.int64),) * 5 + (np.zeros(0, bool),)
+        self.apply(k, tuple(np.concatenate([m[0][n] for m in msgs]) for n in range(4))
+                   if msgs else none[:4],
+                   tuple(np.concatenate([m[1][n] for m in msgs]) for n in range(6))
+                   if msgs else none)
+        return relayed
+
+    def _messages(self, k: int, delivered: np.ndarray, scanned: np.ndarray, shot: np.ndarray,
+                  committed: np.ndarray) -> tuple:
+        """Observations ``(s, r, i, j)`` and records ``(r, i, j, sent, state, terminated)``
+        that step ``k``'s messages bring to their receivers, and the relayed counts."""
+        (rs, rr, rk, rj), (qr, qk, qj, qsent, qstate, qterm) = self.relayed(k)
+        relayed = np.zeros(scanned.shape, dtype=np.int64)
+        carried = scanned[rr, rk]  # what a sender of this step relays
+        np.add.at(relayed, (rr[carried], rk[carried]), 1)
+        sr, sk = np.nonzero(scanned)  # senders: every UAV that scanned, shot down or not
+        os_ = np.concatenate([np.full(sr.size, k), rs])  # each sender's own, then relayed
+        or_, ok_, oj = np.concatenate([sr, rr]), np.concatenate([sk, rk]), np.concatenate([sk, rj])
+        e, i = np.nonzero(delivered[or_, ok_])
+        obs = (os_[e], or_[e], i, oj[e])
+        cr, ck, cj = np.concatenate([sr, qr]), np.concatenate([sk, qk]), np.concatenate([sk, qj])
+        csent = np.concatenate([np.full(sr.size, k), qsent])
+        cstate = np.concatenate([committed[sr, sk], qstate])
+        cterm = np.concatenate([shot[sr, sk], qterm])
+        e, i = np.nonzero(delivered[cr, ck])
+        return obs, (cr[e], i, cj[e], csent[e], cstate[e], cterm[e]), relayed
 
     # -- reading ---------------------------------------------------------------------------
     def local_uncertainty(self, alive: np.ndarray) -> np.ndarray:
