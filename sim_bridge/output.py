@@ -31,7 +31,7 @@ from .scenario import Scenario
 RUN_COLUMNS = ("t", "found", "true", "false", "uncertainty", "alive")
 STATUS = "status.json"
 # the files a run, an experiment, a plan or a sweep writes in its folder (and vehicle-N.*)
-OUTPUT_FILES = ("status.json", "config.toml", "run.csv", "summary.json", "map.png",
+OUTPUT_FILES = ("status.json", "config.toml", "run.csv", "summary.json", "map.png", "map-own.png",
                 "search.geojson", "summary.csv", "runs.csv", "figures.png", "sweep.csv",
                 "sweep.png", "vary.json")
 

@@ -120,10 +120,17 @@ def _finish(run: DirectRun, writer: RunWriter, strategy: str, seed: int, cells: 
         ],
     })
     if isinstance(run, NetworkedRun):  # each UAV's radio and how far its map strayed
-        for v, net in zip(summary["vehicles"], run.network_summary()):
+        nets = run.network_summary()
+        for v, net in zip(summary["vehicles"], nets):
             v["network"] = net
+        worst = max(range(len(nets)), key=lambda i: nets[i]["mean_map_disagreement"])
+        summary["own_map"] = {"file": "map-own.png", "vehicle": worst}
         summary = writer.summary({k: v for k, v in summary.items()
                                   if k not in ("scenario", "steps_done", "final")})
+        P, _, zeta = run.knowledge.maps_of(0, worst)
+        plot_map(writer.out / "map-own.png", run.grid, s, P, zeta, run.is_target[0],
+                 world.threats, [cells[worst]], [death[worst] is not None],
+                 f"UAV {worst}'s own map (the one furthest from the fused map), t = {ses.t}")
     plot_map(
         writer.out / "map.png", run.grid, s, ses.maps.target_probability[0],
         ses.maps.confirmed[0], run.is_target[0], world.threats, cells,
