@@ -20,29 +20,18 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from coopsearch_dialect import mavlink as mav
+from coopsearch_dialect.signing import key_from_file_bytes, signing_now
 
-SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
-
-
-def signing_now() -> int:
-    """Current MAVLink 2 signing timestamp (units of 10 microseconds since 2015)."""
-    return int((time.time() - SIGNING_EPOCH) * 100_000)
 
 
 def load_signing_key(path: str) -> bytes:
     """Read a signing key file: 64 hex digits are the raw 32-byte key; anything else is a
     passphrase hashed with SHA-256 (what MAVProxy's ``signing setup PASSPHRASE`` does)."""
     with open(path, "rb") as f:
-        data = f.read().strip()
-    if not data:
+        data = f.read()
+    if not data.strip():
         raise ValueError(f"signing key file {path} is empty")
-    try:
-        text = data.decode("ascii")
-        if len(text) == 64:
-            return bytes.fromhex(text)
-    except (UnicodeDecodeError, ValueError):
-        pass
-    return hashlib.sha256(data).digest()
+    return key_from_file_bytes(data)
 
 
 @dataclass

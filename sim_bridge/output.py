@@ -12,7 +12,6 @@ cannot be drawn is recorded (``plot_error``) and never fails the run.
 from __future__ import annotations
 
 import json
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from mission_ctrl.link.flavours import flavour_named
-from mission_ctrl.plans.files import write_text_atomic
+from mission_ctrl.plans.files import write_bytes_atomic, write_text_atomic
 from mission_ctrl.plans.formats import format_names, mission_formats
 from mission_ctrl.search.grid import Grid
 from mission_ctrl.search.maps import attack_region
@@ -40,20 +39,6 @@ def _fmt(v: Any) -> str:
     if isinstance(v, (float, np.floating)):
         return f"{float(v):.10g}"
     return str(int(v)) if isinstance(v, (np.integer, np.bool_)) else str(v)
-
-
-def write_bytes_atomic(path: Path, data: bytes) -> Path:
-    """Write a file whole or not at all (a temporary file beside it, renamed into place)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
 
 
 def save_figure(fig: Any, path: Path, dpi: int) -> None:

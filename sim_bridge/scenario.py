@@ -49,10 +49,10 @@ def parse_strategy(spec: str) -> tuple[Strategy, dict[str, Any]]:
     planner, comm = split_variant(spec)
     strategy, overrides = _parse_planner_strategy(planner)
     try:
-        comm_of(CommConfig(), spec)
+        radio = comm_of(CommConfig(), spec)
     except ConfigError as e:
         raise ConfigError(f"strategies: {e} in {spec!r}") from None
-    return strategy, {**overrides, **comm}
+    return strategy, {**overrides, **{k: getattr(radio, k) for k in comm}}
 
 
 @dataclass(frozen=True)

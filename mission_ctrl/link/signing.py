@@ -17,12 +17,11 @@ replayed from another address is still a replay.
 from __future__ import annotations
 
 import hashlib
-import time
 from typing import Any
 
 from coopsearch_dialect import mavlink
+from coopsearch_dialect.signing import key_from_file_bytes, signing_now
 
-SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
 LINK_ID = 0  # the link id the ground signs with (as the simulated autopilot does)
 NEW_STREAM_SLACK = 6_000_000  # 60 s in signing units: how old a new stream may start
 
@@ -34,29 +33,18 @@ class SigningKeyError(ValueError):
     """A signing key file that cannot be used (the message names the file and why)."""
 
 
-def signing_now() -> int:
-    """Current MAVLink 2 signing timestamp (units of 10 microseconds since 2015)."""
-    return int((time.time() - SIGNING_EPOCH) * 100_000)
-
-
 def load_signing_key(path: str) -> bytes:
     """The 32-byte key in file ``path``: 64 hex digits as they are, anything else a
     passphrase hashed with SHA-256 (leading and trailing white space ignored). Raises
     :class:`SigningKeyError` for a file that is missing, unreadable or empty."""
     try:
         with open(path, "rb") as f:
-            data = f.read().strip()
+            data = f.read()
     except OSError as e:
         raise SigningKeyError(f"signing key file {path}: {e.strerror or e}") from None
-    if not data:
+    if not data.strip():
         raise SigningKeyError(f"signing key file {path} is empty")
-    try:
-        text = data.decode("ascii")
-        if len(text) == 64:
-            return bytes.fromhex(text)
-    except (UnicodeDecodeError, ValueError):
-        pass
-    return hashlib.sha256(data).digest()
+    return key_from_file_bytes(data)
 
 
 def sign_outgoing(encoder: Any, key: bytes) -> None:

@@ -23,18 +23,23 @@ class PlanFormatError(ValueError):
         super().__init__(f"{source}: {where}: {problem}" if where else f"{source}: {problem}")
 
 
-def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
     """Write a file whole or not at all: a temporary file beside it, renamed into place."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
     try:
-        with open(tmp, "x", encoding="utf-8", newline="") as f:  # "x": mode from the umask, never clobbers
-            f.write(text)
+        with open(tmp, "xb") as f:  # "x": mode from the umask, never clobbers
+            f.write(data)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """:func:`write_bytes_atomic` of UTF-8 text, written as it is (no newline translation)."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def read_text(path: str | os.PathLike) -> str:
