@@ -17,7 +17,7 @@ from typing import Any, Callable
 import numpy as np
 
 from mission_ctrl.control import ControlConfig, SearchController, StepReport, prepare_team, return_team
-from mission_ctrl.control.loop import Networked
+from mission_ctrl.control.networked import Networked
 from mission_ctrl.link import GroundLink, LinkError
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.knowledge import TeamKnowledge
@@ -27,7 +27,7 @@ from mission_ctrl.search.session import SearchSession
 from .networked import NET_METRICS
 from .output import RUN_COLUMNS, RunWriter, plot_map, write_flown_paths
 from .radio import CommConfig, Radio, comm_of, split_variant
-from .scenario import Scenario, ScenarioError
+from .scenario import Scenario
 from .vehicles import BuiltInVehicles, ExternalVehicles, FreeRunning, Lockstep
 from .world import SimWorld
 
@@ -61,7 +61,7 @@ class _Flight:
     """One mission's state: the session, what each vehicle flew, the folder."""
 
     def __init__(self, s: Scenario, strategy: str, seed: int, sim: SimWorld, sysids: list[int],
-                 writer: RunWriter, comm: CommConfig) -> None:
+                 writer: RunWriter, comm: CommConfig, free: bool) -> None:
         q = s.search
         self.s, self.strategy, self.seed, self.sim, self.sysids = s, strategy, seed, sim, sysids
         self.grid, self.writer = q.grid(), writer
@@ -71,7 +71,7 @@ class _Flight:
         self.network = None if comm.perfect else Networked(
             TeamKnowledge(self.grid, params, sim.threat, q.N, self.session.fleet.committed,
                           q.p0, q.confirm, q.T_f + 1, relay=comm.comm_relay),
-            Radio(comm, seed, [0], q.N, q.Lx).deliveries, comm.comm_delay)
+            Radio(comm, seed, [0], q.N, q.Lx, keep=free).deliveries, comm.comm_delay)
         starts = start_states(self.grid, q.N)
         self.start_cells = [self.grid.decode(int(x))[:2] for x in starts]
         self.cells_flown: list[list[int]] = [[int(self.grid.cell_of[x])] for x in starts]
@@ -81,7 +81,10 @@ class _Flight:
         if self.network is not None:  # the networked model's columns, as the direct run's
             net = self.network
             m["local_uncertainty"] = net.knowledge.local_uncertainty(ses.alive)
-            m["messages_sent"], m["messages_delivered"] = [net.sent], [net.delivered]
+            sent, delivered = net.counts(t)
+            m["messages_sent"], m["messages_delivered"] = [sent], [delivered]
+            if t > 0:
+                net.inspect(ses.maps.target_probability[0], ses.alive[0])
         self.writer.row(t, m)
         if t > 0:
             lost_now = {self.sysids.index(x) for x in rep.lost}  # still over the cell they died in
@@ -100,7 +103,8 @@ class _Flight:
             "threats": world.threats.tolist(),
             "vehicles": [
                 {"index": i, "sysid": self.sysids[i], "alive": bool(alive[i]),
-                 "lost": ctl.lost_reasons.get(i), "cells": self.cells_flown[i]}
+                 "lost": ctl.lost_reasons.get(i), "cells": self.cells_flown[i],
+                 **({} if self.network is None else {"network": self.network.summary()[i]})}
                 for i in range(N)
             ],
         })
@@ -152,10 +156,6 @@ def _ground_link(sysids: list[int], opts: LoopOptions) -> tuple[GroundLink, list
 
 def _run_scenario(scenario: Scenario, strategy: str, seed: int, opts: LoopOptions) -> Scenario:
     """The scenario of this one run (N: the external vehicles' number, if any)."""
-    if not comm_of(scenario.comm, strategy).perfect and (opts.connect or not opts.lockstep):
-        raise ScenarioError("comm_range, comm_loss, comm_delay: over MAVLink the networked "
-                            "model runs in lockstep with the built-in vehicles (not yet "
-                            "free-running or with --connect)")
     s = scenario.for_run(strategy, seed)
     return s.with_values(N=len(opts.connect)) if opts.connect else s
 
@@ -191,7 +191,7 @@ def run_mavlink(
         writer.close()
         raise
     link, ports = _ground_link(source.sysids, opts)
-    flight = _Flight(s, strategy, seed, sim, source.sysids, writer, comm)
+    flight = _Flight(s, strategy, seed, sim, source.sysids, writer, comm, not source.strict)
     cfg = _control_config(source, opts)
     ctl = SearchController(link, s.geo(), flight.session, source.sysids, flight.keys,
                            s.search.T_f, cfg, network=flight.network)

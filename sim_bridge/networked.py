@@ -15,6 +15,7 @@ from typing import Sequence
 
 import numpy as np
 
+from mission_ctrl.control.networked import radio_summary
 from mission_ctrl.search.knowledge import TeamKnowledge
 
 from .direct import DirectRun
@@ -63,7 +64,7 @@ class NetworkedRun(DirectRun):
         r, i = np.nonzero(scanned)  # run-major, UAV order: the fused map
         ses.report_scans(r, i, cells[r, i], readings[r, i])
         ses.report_loss(scanned & killed)
-        delivered = self.radio.deliveries(cells, scanned, ses.alive)
+        delivered = self.radio.deliveries(t + 1, cells, scanned, ses.alive)
         self.sent, self.delivered = scanned.sum(axis=1), delivered.sum(axis=(1, 2))
         self.sent_by += scanned
         self.received_by += delivered.sum(axis=1)
@@ -84,8 +85,5 @@ class NetworkedRun(DirectRun):
 
     def network_summary(self, run: int = 0) -> list[dict]:
         """What ``summary.json`` says of each UAV's radio in run ``run``."""
-        steps = np.maximum(self.live_steps[run], 1)
-        return [{"sent": int(self.sent_by[run, i]), "received": int(self.received_by[run, i]),
-                 "relayed_observations": int(self.relayed_by[run, i]),
-                 "mean_map_disagreement": float(self.disagreement[run, i] / steps[i])}
-                for i in range(self.sent_by.shape[1])]
+        return radio_summary(self.sent_by[run], self.received_by[run], self.relayed_by[run],
+                             self.disagreement[run], self.live_steps[run])

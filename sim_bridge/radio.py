@@ -69,18 +69,38 @@ def comm_of(base: CommConfig, spec: str) -> CommConfig:
 
 
 class Radio:
-    """Which messages of one step reach whom, for R runs of N UAVs on a grid Lx wide."""
+    """Which messages of one step reach whom, for R runs of N UAVs on a grid Lx wide.
 
-    def __init__(self, cfg: CommConfig, seed: int, runs: Sequence[int], N: int, Lx: int) -> None:
-        self.cfg, self.N, self.Lx = cfg, N, Lx
+    The loss draws of step k are the k-th ``(N, N)`` draw of each run's stream, whatever
+    order the steps are asked in (a free-running team's messages come out of step
+    order): ``keep`` holds every step drawn; otherwise only the latest (runs in step
+    order, many runs at once).
+    """
+
+    def __init__(self, cfg: CommConfig, seed: int, runs: Sequence[int], N: int, Lx: int,
+                 keep: bool = False) -> None:
+        self.cfg, self.N, self.Lx, self.keep = cfg, N, Lx, keep
         self.rngs = [stream(seed, int(r), "comm") for r in runs]
-        self.sent = 0
-        self.delivered = 0
+        self._drawn: dict[int, np.ndarray] = {}
+        self._last = 0  # the last step drawn
 
-    def deliveries(self, cells: np.ndarray, senders: np.ndarray,
+    def _draws(self, step: int) -> np.ndarray:
+        while self._last < step:
+            self._last += 1
+            u = np.stack([g.random((self.N, self.N)) for g in self.rngs])
+            if not self.keep:
+                self._drawn.clear()
+            self._drawn[self._last] = u
+        if step not in self._drawn:
+            raise ValueError(f"the radio's draws of step {step} are gone (steps in order, "
+                             "or keep=True)")
+        return self._drawn[step]
+
+    def deliveries(self, step: int, cells: np.ndarray, senders: np.ndarray,
                    receivers: np.ndarray) -> np.ndarray:
-        """``(R, N_sender, N_receiver)``: the sender's message reaches the receiver."""
-        u = np.stack([g.random((self.N, self.N)) for g in self.rngs])
+        """``(R, N_sender, N_receiver)``: the sender's message of step ``step`` reaches
+        the receiver (all ``(R, N)``: cells, who sends, who listens)."""
+        u = self._draws(step)
         x, y = cells % self.Lx, cells // self.Lx
         dist = np.maximum(np.abs(x[:, :, None] - x[:, None, :]),
                           np.abs(y[:, :, None] - y[:, None, :]))

@@ -1,6 +1,7 @@
 """The closed loop over MAVLink: equal to the direct run, robust to loss and silence."""
 
 import csv
+import json
 import os
 import socket
 import threading
@@ -218,10 +219,13 @@ def _consecutive_free_ports(n):
     raise RuntimeError("no free ports")
 
 
-@pytest.mark.parametrize("keyed", [False, True], ids=["unsigned", "signed"])
-def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path, keyed):
+@pytest.mark.parametrize("keyed, radio", [(False, []), (True, []),
+                                           (False, ["comm_range=6", "comm_loss=0.2"])],
+                         ids=["unsigned", "signed", "networked"])
+def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path, keyed, radio):
     """Three fake-autopilot processes as the external vehicles (--connect); signed: the
-    vehicles and the ground share a key, and the bridge signs the scans it makes."""
+    vehicles and the ground share a key, and the bridge signs the scans it makes;
+    networked: each vehicle's own planner, fed by a radio played from where they report."""
     import signal
     import subprocess
 
@@ -238,7 +242,7 @@ def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path, keyed):
         start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
     )
     try:
-        s = sc.apply_sets(sc.preset("paper"), ["T_f=20", "pkill=0.6", "M=10"])
+        s = sc.apply_sets(sc.preset("paper"), ["T_f=20", "pkill=0.6", "M=10", *radio])
         summary, got = fly(tmp_path, "ext", s, "cooperative", 0, step_timeout=20.0,
                            connect=tuple(f"udpin:127.0.0.1:{base + i}" for i in range(3)),
                            signing_key=key)
@@ -258,6 +262,10 @@ def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path, keyed):
         if i not in everyone:
             assert v["lost"] is None
     assert summary["world"]["scans"] >= 20
+    if radio:
+        assert got[0][-1] == "messages_delivered"
+        net = [v["network"] for v in summary["vehicles"]]
+        assert sum(v["received"] for v in net) == sum(int(r[-1]) for r in got[1:]) > 0
 
 
 @pytest.mark.slow
@@ -317,3 +325,34 @@ def test_lockstep_with_a_radio_equals_the_direct_run(tmp_path, sets, loss):
     assert got[0][-3:] == ["local_uncertainty", "messages_sent", "messages_delivered"]
     assert got == direct(tmp_path, s, "cooperative", 3)
     assert summary["world"]["kills"], "the comparison should see deaths"
+    with open(tmp_path / "direct-cooperative-3" / "summary.json") as f:
+        by_direct = json.load(f)["vehicles"]
+    assert [v["network"] for v in summary["vehicles"]] == [v["network"] for v in by_direct]
+
+
+@pytest.mark.parametrize("sets", [
+    ["comm_range=0", "comm_loss=1"],
+    ["comm_loss=0.5", "comm_delay=1", "comm_relay=true"],
+], ids=["alone", "lossy-relay-delay"])
+def test_free_running_with_a_radio_each_vehicle_hears_only_what_reaches_it(tmp_path, sets):
+    """Free-running, one planner per vehicle on the ground, messages in wall time. 15
+    steps x 5 senders x 4 receivers = 300 draws at loss 0.5: the delivered fraction's sd
+    is 0.029; the bound 0.15 is 5 of them."""
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=15", "M=0", *sets])
+    summary, got = fly(tmp_path, "free-net", s, "cooperative", 2, lockstep=False, speedup=30)
+    assert summary["error"] is None
+    head = got[0]
+    assert head[-3:] == ["local_uncertainty", "messages_sent", "messages_delivered"]
+    body = [dict(zip(head, r)) for r in got[1:]]
+    assert [int(r["t"]) for r in body] == list(range(16))
+    assert [int(r["messages_sent"]) for r in body] == [0] + [5] * 15
+    delivered = sum(int(r["messages_delivered"]) for r in body)
+    net = [v["network"] for v in summary["vehicles"]]
+    assert sum(v["received"] for v in net) == delivered
+    if "comm_loss=1" in sets:
+        assert delivered == 0 and all(v["mean_map_disagreement"] > 0 for v in net)
+        # alone, each vehicle's own map knows only its own cells: more uncertain than the fused
+        assert all(float(r["local_uncertainty"]) > float(r["uncertainty"]) for r in body[2:])
+    else:
+        assert abs(delivered / (15 * 5 * 4) - 0.5) < 0.15
+        assert sum(v["relayed_observations"] for v in net) > 0

@@ -88,7 +88,8 @@ def test_delivery_rate_is_one_minus_the_loss():
     radio = Radio(CommConfig(comm_loss=0.3), seed=5, runs=range(R), N=N, Lx=20)
     cells = np.zeros((R, N), dtype=np.int64)
     everyone = np.ones((R, N), dtype=bool)
-    got = sum(radio.deliveries(cells, everyone, everyone).sum() for _ in range(steps))
+    got = sum(radio.deliveries(k, cells, everyone, everyone).sum()
+              for k in range(1, steps + 1))
     rate = got / (steps * R * N * (N - 1))
     assert abs(rate - 0.7) < 0.01
 
@@ -96,8 +97,19 @@ def test_delivery_rate_is_one_minus_the_loss():
 def test_range_is_chebyshev_between_cells():
     radio = Radio(CommConfig(comm_range=2), seed=0, runs=[0], N=3, Lx=20)
     cells = np.array([[0 * 20 + 0, 2 * 20 + 2, 3 * 20 + 0]])  # (0,0), (2,2), (0,3)
-    d = radio.deliveries(cells, np.ones((1, 3), bool), np.ones((1, 3), bool))[0]
+    d = radio.deliveries(1, cells, np.ones((1, 3), bool), np.ones((1, 3), bool))[0]
     assert d[0, 1] and d[1, 0] and d[1, 2] and not d[0, 2] and not d[2, 0]
+
+
+def test_the_draws_of_a_step_do_not_depend_on_the_order_steps_are_asked_in():
+    cfg = CommConfig(comm_loss=0.5)
+    cells, everyone = np.zeros((1, 6), np.int64), np.ones((1, 6), bool)
+    in_order = Radio(cfg, seed=3, runs=[0], N=6, Lx=20)
+    expected = [in_order.deliveries(k, cells, everyone, everyone) for k in (1, 2, 3)]
+    shuffled = Radio(cfg, seed=3, runs=[0], N=6, Lx=20, keep=True)
+    got = {k: shuffled.deliveries(k, cells, everyone, everyone) for k in (2, 3, 1)}
+    assert all((got[k] == expected[k - 1]).all() for k in (1, 2, 3))
+    assert not (expected[0] == expected[1]).all()
 
 
 def test_a_delay_applies_news_that_many_steps_later():
@@ -170,18 +182,6 @@ def test_an_experiment_with_a_networked_variant_adds_the_local_uncertainty_colum
     net = [r for r in rows[1:] if r.startswith("cooperative:comm_range=2,")]
     assert all(r.endswith(",") for r in shared) and len(net) == 9
     assert all(0.0 < float(r.rsplit(",", 1)[1]) <= 1.0 for r in net)
-
-
-def test_free_running_the_networked_model_is_refused_up_front_not_ignored(tmp_path):
-    import subprocess
-    import sys
-
-    r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
-                        "--speedup", "10", "--set", "comm_range=3", "--steps", "3",
-                        "--out", str(tmp_path / "x")],
-                       capture_output=True, text=True, timeout=60)
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert r.returncode == 2 and len(lines) == 1 and "comm_range" in lines[0], r.stderr
 
 
 def test_summary_json_says_what_each_uavs_radio_did_and_how_far_its_map_strayed(tmp_path):

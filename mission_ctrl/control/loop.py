@@ -31,8 +31,8 @@ from coopsearch_dialect import Scan, mavlink
 from ..geo import GeoGrid
 from ..link import GroundLink, action, telemetry
 from ..link.liveness import LivenessPolicy, Loss, LossReason
-from ..search.knowledge import TeamKnowledge
 from ..search.session import SearchSession
+from .networked import FreeNews, Networked
 from .team import ControlConfig
 
 
@@ -45,20 +45,6 @@ class StepReport:
 
 
 OnStep = Callable[[int, SearchSession, StepReport], None]
-
-
-@dataclass
-class Networked:
-    """Each vehicle's own planner under a radio (the networked model), in a lockstep
-    search: its knowledge, and the radio that says whose news reaches whom
-    (``deliveries(cells, senders, receivers) -> (1, sender, receiver)``, played by the
-    simulator from the cells the vehicles report)."""
-
-    knowledge: TeamKnowledge
-    deliveries: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
-    delay: int = 0
-    sent: int = 0  # messages of the last step
-    delivered: int = 0
 
 
 class SearchController:
@@ -224,15 +210,12 @@ class StrictScheduler:
 
     def _exchange(self, k: int, lost: list[int]) -> None:
         """The networked model's messages of step ``k``, once its deaths are known."""
-        net, ses = self.ctl.network, self.ctl.session
+        ses = self.ctl.session
         cells, readings, scanned = self.seen
         shot = np.zeros_like(scanned)
         shot[0, lost] = True
-        shot &= scanned
-        delivered = net.deliveries(cells, scanned, ses.alive)
-        net.knowledge.exchange(k, cells, readings, scanned, shot, ses.fleet.committed,
-                               delivered, net.delay)
-        net.sent, net.delivered = int(scanned.sum()), int(delivered.sum())
+        self.ctl.network.exchange(k, cells, readings, scanned, shot & scanned,
+                                  ses.fleet.committed, ses.alive)
 
     def _decide(self, t: int) -> np.ndarray:
         ctl, ses = self.ctl, self.ctl.session
@@ -287,12 +270,29 @@ class FreeScheduler:
         self.progress_at = [ctl.link.clock()] * N  # when each vehicle last reported a scan
         self.rows_done = 0
         self.lost_since_report: list[int] = []
+        self.news = None if ctl.network is None else FreeNews(
+            ctl.network, ctl.session.cells(), ctl.link.clock())
 
     def _decide_for(self, i: int) -> None:
-        ctl = self.ctl
+        ctl, ses = self.ctl, self.ctl.session
         k = self.step[i]
-        nxt = ctl.session.decide_one(i, k, ctl.keys[min(k, ctl.T_f - 1)][i])
+        keys = ctl.keys[min(k, ctl.T_f - 1)][i]
+        if ctl.network is None:
+            nxt = ses.decide_one(i, k, keys)
+        else:  # from its own knowledge
+            nxt = ctl.network.knowledge.decide_one(i, ses.fleet.committed, ses.fleet.alive,
+                                                   k, keys)
         self.ready[i] = (nxt, ctl.link.clock())
+
+    def _tell(self, i: int, scan: Scan, arrived: float) -> None:
+        """Vehicle ``i``'s scan into the fused map and, networked, its own knowledge and
+        its message to the others."""
+        ctl = self.ctl
+        ctl._report(i, scan)
+        if self.news is not None:
+            ses = ctl.session
+            self.news.scanned(i, scan.step, scan.cell_y * ses.grid.Lx + scan.cell_x,
+                              bool(scan.detection), ses.fleet.committed, ses.alive, arrived)
 
     def _on_scan(self, scan: Scan, arrived: float) -> None:
         ctl = self.ctl
@@ -304,13 +304,13 @@ class FreeScheduler:
         self.progress_at[i] = arrived
         if self.step[i] >= ctl.T_f:  # over its last cell: the search is over for it
             ctl.session.advance_one(i, None)
-            ctl._report(i, scan)
+            self._tell(i, scan, arrived)
             return
         nxt, when = self.ready.pop(i)
         if when > arrived:
             ctl.late += 1
         ctl.session.advance_one(i, nxt)  # over its committed cell: it moves on at once
-        ctl._report(i, scan)
+        self._tell(i, scan, arrived)
         ctl._send_state(i, nxt)
         self._decide_for(i)
 
@@ -321,6 +321,10 @@ class FreeScheduler:
             if not ctl.link.vehicles[ctl.sysids[i]].alive:
                 ctl._lose([i], ctl._link_loss)
                 self.lost_since_report.append(i)
+                loss = ctl.losses[i]
+                if self.news is not None and getattr(loss, "reason", None) is LossReason.TERMINATED:
+                    ses = ctl.session
+                    self.news.terminated(i, ses.fleet.committed, ses.alive, now)
             elif self.step[i] < ctl.T_f:  # heard, but perhaps no longer searching
                 stalled = ctl.liveness.no_progress(self.progress_at[i], now,
                                                    f"no scan after step {self.step[i]}")
@@ -336,6 +340,8 @@ class FreeScheduler:
         while True:
             arrived = ctl.link.clock()
             ctl.link.pump(0.005)
+            if self.news is not None:
+                self.news.deliver_due(ctl.link.clock())
             for scan in ctl.link.take_scans():
                 self._on_scan(scan, arrived)
             self._check_liveness()

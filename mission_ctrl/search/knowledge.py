@@ -69,10 +69,34 @@ class TeamKnowledge:
                    keys.reshape(R * N, 1, 3), who=who)
         return d.reshape(R, N)
 
+    def decide_one(self, i: int, committed: np.ndarray, alive: np.ndarray, t: int,
+                   keys: np.ndarray, run: int = 0) -> int:
+        """UAV ``i``'s next committed state from its own knowledge, decided now, at its own
+        step ``t`` (a free-running team; tie keys ``(3,)``)."""
+        N, k = self.N, run * self.N + i
+        mine = np.arange(N) == i
+        states = np.where(mine, committed[run], self.rec_state[run, i])[None]
+        believed = np.where(mine, alive[run], ~self.rec_term[run, i])[None]
+        m = self.maps
+        own = SearchMaps(m.target_probability[k:k + 1], m.certainty[k:k + 1],
+                         m.confirmed[k:k + 1], m.threat[k:k + 1])
+        d = decide(self.grid, self.params, own, states, believed, t,
+                   np.asarray(keys)[None, None], who=np.array([i]))
+        return int(d[0, 0])
+
     # -- learning --------------------------------------------------------------------------
     def observe(self, step: int, cells: np.ndarray, readings: np.ndarray, made: np.ndarray) -> None:
         """The observations of step ``step`` (``(R, N)``; ``made``: who scanned)."""
         self.obs_cell[step], self.obs_read[step], self.obs_made[step] = cells, readings, made
+
+    def observe_one(self, step: int, i: int, cell: int, reading: bool, run: int = 0) -> None:
+        """UAV ``i``'s observation of its step ``step`` (a free-running team), learned by
+        itself at once."""
+        self.obs_cell[step, run, i], self.obs_read[step, run, i] = cell, reading
+        self.obs_made[step, run, i] = True
+        one = np.array([step]), np.array([run]), np.array([i]), np.array([i])
+        none = (np.zeros(0, np.int64),) * 5 + (np.zeros(0, bool),)
+        self.learn(one, none, step)
 
     def apply(self, step: int, obs: tuple[np.ndarray, ...], recs: tuple[np.ndarray, ...]) -> None:
         """At the end of step ``step``, what each UAV learns now: its own observation of
@@ -80,12 +104,17 @@ class TeamKnowledge:
         (UAV i of run r gets observation (s, j)), applied in (step, observer) order, each
         once; and records ``recs = (r, i, j, sent, state, terminated)``, kept where newer
         than the one UAV i holds of UAV j."""
-        R, N = self.R, self.N
         r0, i0 = np.nonzero(self.obs_made[step])
-        s = np.concatenate([np.full(r0.size, step), obs[0]]).astype(np.int64)
-        r = np.concatenate([r0, obs[1]]).astype(np.int64)
-        i = np.concatenate([i0, obs[2]]).astype(np.int64)
-        j = np.concatenate([i0, obs[3]]).astype(np.int64)
+        own = (np.full(r0.size, step), r0, i0, i0)
+        self.learn(tuple(np.concatenate([a, b]) for a, b in zip(own, obs)), recs, step)
+
+    def learn(self, obs: tuple[np.ndarray, ...], recs: tuple[np.ndarray, ...],
+              when: int | np.ndarray) -> None:
+        """Observations ``(s, r, i, j)`` and records, as :meth:`apply`, learned at step
+        ``when`` of each knower (one step, or ``(R, N)``: a free-running team's own)."""
+        R, N = self.R, self.N
+        when = np.broadcast_to(np.asarray(when, np.int64), (R, N))
+        s, r, i, j = (np.asarray(a, np.int64) for a in obs)
         flat = ((s * R + r) * N + i) * N + j
         flat, first = np.unique(flat, return_index=True)  # one copy of each
         s, r, i, j = s[first], r[first], i[first], j[first]
@@ -97,22 +126,30 @@ class TeamKnowledge:
         self.maps.apply_scans_in_order(r * N + i, self.obs_cell[s, r, j], self.obs_read[s, r, j],
                                        p.pc, p.pf, p.theta, self.confirm)
         self.known[s, r, i, j] = True
-        self.learned[s, r, i, j] = step
+        self.learned[s, r, i, j] = when[r, i]
+        self._keep_records(recs, when)
+
+    def _keep_records(self, recs: tuple[np.ndarray, ...], when: np.ndarray) -> None:
+        """The newest candidate of each (r, i, j), if newer than the one held (or the same
+        step's, now saying the sender was terminated: a free-running team hears that after
+        the scan)."""
+        N = self.N
         rr, ii, jj, sent, state, term = recs
-        if rr.size:
-            # the newest candidate of each (r, i, j), and only if newer than the one held
-            key = (rr * N + ii) * N + jj
-            order = np.lexsort((sent, key))
-            last = np.r_[np.flatnonzero(np.diff(key[order])), key.size - 1]
-            pick = order[last]
-            rr, ii, jj = rr[pick], ii[pick], jj[pick]
-            sent, state, term = sent[pick], state[pick], term[pick]
-            newer = sent > self.rec_step[rr, ii, jj]
-            rr, ii, jj = rr[newer], ii[newer], jj[newer]
-            self.rec_state[rr, ii, jj] = state[newer]
-            self.rec_term[rr, ii, jj] = term[newer]
-            self.rec_step[rr, ii, jj] = sent[newer]
-            self.rec_learned[rr, ii, jj] = step
+        if not rr.size:
+            return
+        key = (rr * N + ii) * N + jj
+        order = np.lexsort((term, sent, key))
+        last = np.r_[np.flatnonzero(np.diff(key[order])), key.size - 1]
+        pick = order[last]
+        rr, ii, jj = rr[pick], ii[pick], jj[pick]
+        sent, state, term = sent[pick], state[pick], term[pick]
+        held, held_term = self.rec_step[rr, ii, jj], self.rec_term[rr, ii, jj]
+        newer = (sent > held) | ((sent == held) & term & ~held_term)
+        rr, ii, jj = rr[newer], ii[newer], jj[newer]
+        self.rec_state[rr, ii, jj] = state[newer]
+        self.rec_term[rr, ii, jj] = term[newer]
+        self.rec_step[rr, ii, jj] = sent[newer]
+        self.rec_learned[rr, ii, jj] = when[rr, ii]
 
     def relayed(self, step: int) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
         """What each UAV's message of step ``step`` carries beyond its own news, with relay:
@@ -121,7 +158,7 @@ class TeamKnowledge:
         empty = np.zeros(0, dtype=np.int64)
         if not self.relay or step < 1:
             return (empty,) * 4, (empty, empty, empty, empty, empty, np.zeros(0, bool))
-        s, r, k, j = np.nonzero(self.learned[:step] == step - 1)
+        s, r, k, j = np.nonzero(self.learned == step - 1)  # (later steps: free-running)
         rr, kk, jj = np.nonzero(self.rec_learned == step - 1)
         recs = (rr, kk, jj, self.rec_step[rr, kk, jj], self.rec_state[rr, kk, jj],
                 self.rec_term[rr, kk, jj])
@@ -137,7 +174,7 @@ class TeamKnowledge:
         the step before); what reaches a receiver is applied ``delay`` steps later, its own
         observation at once. Returns how many observations each sender relayed."""
         self.observe(k, cells, readings, scanned)
-        obs, recs, relayed = self._messages(k, delivered, scanned, shot, committed)
+        obs, recs, relayed = self.messages(k, delivered, scanned, shot, committed)
         self.pending.setdefault(k + delay, []).append((obs, recs))
         msgs = self.pending.pop(k, [])
         none = (np.zeros(0, np.int64),) * 5 + (np.zeros(0, bool),)
@@ -147,8 +184,8 @@ class TeamKnowledge:
                    if msgs else none)
         return relayed
 
-    def _messages(self, k: int, delivered: np.ndarray, scanned: np.ndarray, shot: np.ndarray,
-                  committed: np.ndarray) -> tuple:
+    def messages(self, k: int, delivered: np.ndarray, scanned: np.ndarray, shot: np.ndarray,
+                 committed: np.ndarray) -> tuple:
         """Observations ``(s, r, i, j)`` and records ``(r, i, j, sent, state, terminated)``
         that step ``k``'s messages bring to their receivers, and the relayed counts."""
         (rs, rr, rk, rj), (qr, qk, qj, qsent, qstate, qterm) = self.relayed(k)
