@@ -12,7 +12,10 @@ from .networked import NET_METRICS, NetworkedRun
 from .radio import comm_of
 from .scenario import Scenario
 
-__all__ = ["METRICS", "NET_METRICS", "RunMetrics", "make_run", "run_batch"]
+__all__ = ["METRICS", "NET_METRICS", "RunMetrics", "chunks", "make_run", "run_batch"]
+
+NET_CHUNK_BYTES = 512 * 2**20  # what the runs stepped together under a radio may take
+NET_BYTES_PER_UAV_CELL = 80  # per-UAV maps and the planner's work on them (measured: 73)
 
 
 def make_run(scenario: Scenario, strategy: str, runs: Sequence[int],
@@ -25,6 +28,18 @@ def make_run(scenario: Scenario, strategy: str, runs: Sequence[int],
     return NetworkedRun(scenario, strategy, runs, comm, seed)
 
 
+def chunks(scenario: Scenario, strategy: str, runs: Sequence[int]) -> list[Sequence[int]]:
+    """The runs stepped together: all of them with the shared map; under a radio, as many
+    as fit in :data:`NET_CHUNK_BYTES` (each UAV keeps its own maps), at least one. A run's
+    numbers do not depend on the runs stepped with it."""
+    q = scenario.search
+    if comm_of(scenario.comm, strategy).perfect:
+        return [runs]
+    per_run = q.N * q.Lx * q.Ly * NET_BYTES_PER_UAV_CELL
+    size = max(1, NET_CHUNK_BYTES // per_run)
+    return [runs[lo:lo + size] for lo in range(0, len(runs), size)]
+
+
 def run_batch(
     scenario: Scenario,
     strategy: str,
@@ -33,7 +48,14 @@ def run_batch(
     record_paths: bool = False,
     on_step: Callable[[int], None] | None = None,
 ) -> RunMetrics:
-    """Run ``strategy`` on the given run indices of ``seed`` (default: the scenario's)."""
+    """Run ``strategy`` on the given run indices of ``seed`` (default: the scenario's), in
+    :func:`chunks`."""
+    return RunMetrics.concat([_run_chunk(scenario, strategy, c, seed, record_paths, on_step)
+                              for c in chunks(scenario, strategy, list(runs))])
+
+
+def _run_chunk(scenario: Scenario, strategy: str, runs: Sequence[int], seed: int | None,
+               record_paths: bool, on_step: Callable[[int], None] | None) -> RunMetrics:
     run = make_run(scenario, strategy, runs, seed)
     R, T_f, N = len(run.runs), scenario.search.T_f, scenario.search.N
     names = METRICS + (NET_METRICS if isinstance(run, NetworkedRun) else ())

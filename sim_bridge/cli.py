@@ -81,8 +81,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         s = sc.validate(ex.ablation_scenario(s))
     ex.check_size(s)
     out = _out_folder(args, "experiment")
-    e, T_f = s.experiment, s.search.T_f
-    bar = _progress_bar(len(e.strategies) * -(-e.runs // ex.BATCH) * T_f, args.quiet, "experiment")
+    bar = _progress_bar(ex.progress_steps(s), args.quiet, "experiment")
     current = {"name": None}
 
     def on_step(strategy: str, t: int) -> None:

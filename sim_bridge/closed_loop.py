@@ -70,7 +70,8 @@ class _Flight:
         self.keys = tie_keys(seed, 0, q.T_f, q.N)
         self.network = None if comm.perfect else Networked(
             TeamKnowledge(self.grid, params, sim.threat, q.N, self.session.fleet.committed,
-                          q.p0, q.confirm, q.T_f + 1, relay=comm.comm_relay),
+                          q.p0, q.confirm, q.T_f + 1, relay=comm.comm_relay,
+                          delay=comm.comm_delay, window=q.T_f + 2 if free else None),
             Radio(comm, seed, [0], q.N, q.Lx, keep=free).deliveries, comm.comm_delay)
         starts = start_states(self.grid, q.N)
         self.start_cells = [self.grid.decode(int(x))[:2] for x in starts]

@@ -44,6 +44,16 @@ class RunMetrics:
     def final(self) -> dict[str, np.ndarray]:
         return {m: getattr(self, m)[:, -1] for m in METRICS}
 
+    @classmethod
+    def concat(cls, parts: list[RunMetrics]) -> RunMetrics:
+        """The runs of several parts, in order."""
+        if len(parts) == 1:
+            return parts[0]
+        fields = [f for f in ("paths", *METRICS, "local_uncertainty", "messages_sent",
+                              "messages_delivered") if getattr(parts[0], f) is not None]
+        return cls(runs=np.concatenate([p.runs for p in parts]),
+                   **{f: np.concatenate([getattr(p, f) for p in parts]) for f in fields})
+
 
 class DirectRun:
     """R runs of one strategy stepped together; :meth:`step` advances one time step.

@@ -23,7 +23,7 @@ import numpy as np
 from mission_ctrl.config import ConfigError
 from mission_ctrl.plans.files import write_text_atomic
 
-from .batch import METRICS, NET_METRICS, RunMetrics, run_batch
+from .batch import METRICS, RunMetrics, chunks, run_batch
 from .output import record_plot_error, save_figure, set_status
 from .scenario import Scenario, validate
 
@@ -95,23 +95,27 @@ def with_ablation(strategies: Sequence[str]) -> tuple[str, ...]:
     return tuple(out)
 
 
+def progress_steps(scenario: Scenario, batch: int = BATCH) -> int:
+    """How many steps :func:`run_strategy` reports for all the strategies of an experiment."""
+    runs = range(scenario.experiment.runs)
+    return scenario.search.T_f * sum(
+        len(chunks(scenario, st, runs[lo:lo + batch]))
+        for st in scenario.experiment.strategies for lo in range(0, len(runs), batch))
+
+
 def run_strategy(
     scenario: Scenario,
     strategy: str,
     on_step: Callable[[int], None] | None = None,
     batch: int = BATCH,
 ) -> StrategyResult:
-    """All runs of one strategy, in batches of ``batch`` runs."""
+    """All runs of one strategy, in batches of ``batch`` runs (fewer stepped together
+    under a radio, :func:`~.batch.chunks`)."""
     parts = []
     for lo in range(0, scenario.experiment.runs, batch):
         runs = range(lo, min(lo + batch, scenario.experiment.runs))
         parts.append(run_batch(scenario, strategy, runs, on_step=on_step))
-    names = METRICS + (NET_METRICS if parts[0].local_uncertainty is not None else ())
-    merged = RunMetrics(
-        runs=np.concatenate([p.runs for p in parts]),
-        **{m: np.concatenate([getattr(p, m) for p in parts]) for m in names},
-    )
-    return StrategyResult(strategy, merged)
+    return StrategyResult(strategy, RunMetrics.concat(parts))
 
 
 def _fmt(v) -> str:

@@ -29,13 +29,14 @@ class NetworkedRun(DirectRun):
     """R runs of one strategy under a radio; :meth:`step` advances one time step."""
 
     def __init__(self, scenario: Scenario, strategy: str, runs: Sequence[int],
-                 comm: CommConfig, seed: int | None = None) -> None:
+                 comm: CommConfig, seed: int | None = None, window: int | None = None) -> None:
         super().__init__(scenario, strategy, runs, seed)
         q, ses = scenario.search, self.session
         self.comm = comm
         self.knowledge = TeamKnowledge(self.grid, ses.params, self.world.threat, q.N,
                                        ses.fleet.committed, q.p0, q.confirm, q.T_f + 1,
-                                       relay=comm.comm_relay)
+                                       relay=comm.comm_relay, delay=comm.comm_delay,
+                                       window=window)
         self.radio = Radio(comm, self.seed, self.runs, q.N, q.Lx)
         R = len(self.runs)
         self.sent = np.zeros(R, dtype=np.int64)  # messages of the last step, per run

@@ -21,7 +21,7 @@ def team(comm: CommConfig, seed: int = 0, steps: int = 30):
     grid, params = q.grid(), q.strategy_params("cooperative")
     ses = SearchSession(grid, params, np.zeros(q.Lx * q.Ly), N, q.p0, q.confirm)
     kn = TeamKnowledge(grid, params, np.zeros(q.Lx * q.Ly), N, ses.fleet.committed, q.p0,
-                       q.confirm, q.T_f + 1, relay=comm.comm_relay)
+                       q.confirm, q.T_f + 1, relay=comm.comm_relay, window=q.T_f + 2)
     net = Networked(kn, Radio(comm, seed, [0], N, q.Lx, keep=True).deliveries, comm.comm_delay)
     cells = grid.cell_of[start_states(grid, N)]
     return ses, kn, net, FreeNews(net, cells, now=0.0)

@@ -45,16 +45,17 @@ def test_with_perfect_communication_every_uav_holds_the_fused_map_and_decides_as
 def test_out_of_range_and_every_message_lost_each_uav_searches_alone():
     s = paper("T_f=30", "M=0")
     net = NetworkedRun(s, "cooperative", range(4), CommConfig(comm_range=0, comm_loss=1.0))
+    scanned = []  # the cells each UAV entered, step by step
     for _ in range(30):
         net.step()
+        scanned.append(net.session.cells())
         assert (net.metrics()["messages_delivered"] == 0).all()
-    kn = net.knowledge
+    kn, scanned = net.knowledge, np.array(scanned)  # (steps, R, N)
     # each UAV applied exactly its own observations: certainty from its own path only
-    made = kn.obs_made[1:31]  # (steps, R, N)
     for r in range(4):
         for i in range(5):
             chi = kn.maps_of(r, i)[1]
-            cells, counts = np.unique(kn.obs_cell[1:31, r, i][made[:, r, i]], return_counts=True)
+            cells, counts = np.unique(scanned[:, r, i], return_counts=True)
             expect = np.zeros_like(chi)
             expect[cells] = 1 - 0.5 ** counts
             np.testing.assert_allclose(chi, expect)
@@ -68,16 +69,38 @@ def test_relay_spreads_news_one_hop_per_step_along_a_chain():
     (>= 34). Without relay the ends never hear each other; with relay, UAV 0's first
     observation reaches UAV 3, three hops away, three steps later."""
     s = paper("Lx=80", "Ly=20", "N=4", "M=0", "T_f=6")
-    runs = {}
+    holders = {False: [], True: []}  # after each step: who holds UAV 0's observation of step 1
     for relay in (False, True):
         net = NetworkedRun(s, "greedy", [0], CommConfig(comm_range=26, comm_relay=relay))
-        for _ in range(6):
+        for _ in range(4):
             net.step()
-        runs[relay] = net.knowledge
-    kn = runs[True]
-    # observation (1, 0) learned by UAV 1 at step 1, UAV 2 at step 2, UAV 3 at step 3
-    assert [int(kn.learned[1, 0, i, 0]) for i in range(4)] == [1, 1, 2, 3]
-    assert not runs[False].known[1, 0, 3, 0] and runs[False].known[1, 0, 1, 0]
+            holders[relay].append([net.knowledge.knows(1, 0, i, 0) for i in range(4)])
+    assert holders[True] == [[True, True, False, False], [True, True, True, False],
+                             [True, True, True, True], [True, True, True, True]]
+    assert holders[False] == [[True, True, False, False]] * 4
+
+
+@pytest.mark.parametrize("comm", [
+    CommConfig(comm_range=5, comm_loss=0.3, comm_relay=True),
+    CommConfig(comm_range=4, comm_loss=0.2, comm_delay=2, comm_relay=True),
+    CommConfig(comm_range=3, comm_delay=3),
+], ids=["relay", "relay-delay", "delay"])
+def test_keeping_observations_for_a_window_of_steps_changes_nothing(comm):
+    """The knowledge keeps observations for N (delay + 1) + 1 steps with relay (delay + 2
+    without): no copy can arrive later. The same runs keeping every step agree exactly."""
+    s = paper("T_f=80", "pkill=0.3")
+    ring = NetworkedRun(s, "cooperative", range(6), comm)
+    full = NetworkedRun(s, "cooperative", range(6), comm, window=81)
+    assert ring.knowledge.window < 40 and full.knowledge.window == 81
+    for _ in range(80):
+        ring.step()
+        full.step()
+        a, b = ring.metrics(), full.metrics()
+        for m in a:
+            np.testing.assert_array_equal(a[m], b[m])
+    np.testing.assert_array_equal(ring.knowledge.maps.target_probability,
+                                  full.knowledge.maps.target_probability)
+    np.testing.assert_array_equal(ring.relayed_by, full.relayed_by)
 
 
 def test_delivery_rate_is_one_minus_the_loss():
@@ -115,11 +138,13 @@ def test_the_draws_of_a_step_do_not_depend_on_the_order_steps_are_asked_in():
 def test_a_delay_applies_news_that_many_steps_later():
     s = paper("T_f=8", "M=0")
     net = NetworkedRun(s, "cooperative", [0], CommConfig(comm_delay=2))
+    held = []  # after each step: UAV 0 holds its own and UAV 1's observation of step 1
     for _ in range(8):
         net.step()
+        held.append((net.knowledge.knows(1, 0, 0, 0), net.knowledge.knows(1, 0, 0, 1)))
     kn = net.knowledge
     # another UAV's observation of step 1 is learned at the end of step 3, one's own at once
-    assert int(kn.learned[1, 0, 0, 0]) == 1 and int(kn.learned[1, 0, 0, 1]) == 3
+    assert held[:3] == [(True, False), (True, False), (True, True)]
     assert kn.rec_step[0, 0, 1] == 6  # at step 8 the newest record of UAV 1 is step 6's
 
 
@@ -206,3 +231,20 @@ def test_summary_json_says_what_each_uavs_radio_did_and_how_far_its_map_strayed(
     run_direct(paper("T_f=5"), "cooperative", 1, tmp_path / "s")
     shared = json.loads((tmp_path / "s" / "summary.json").read_text())["vehicles"]
     assert all("network" not in v for v in shared)
+
+
+def test_runs_under_a_radio_are_stepped_in_chunks_that_fit_in_memory_with_the_same_numbers(
+        monkeypatch):
+    from sim_bridge import batch
+
+    big = paper("N=100", "Lx=200", "Ly=200", "comm_range=4")
+    assert [len(c) for c in batch.chunks(big, "cooperative", range(3))] == [1, 1, 1]
+    assert [len(c) for c in batch.chunks(paper("comm_range=4"), "cooperative", range(50))] == [50]
+    s = paper("T_f=25", "comm_range=3", "comm_relay=true")
+    whole = batch.run_batch(s, "cooperative", range(5), record_paths=True)
+    monkeypatch.setattr(batch, "NET_CHUNK_BYTES", 2 * 5 * 400 * batch.NET_BYTES_PER_UAV_CELL)
+    assert [len(c) for c in batch.chunks(s, "cooperative", range(5))] == [2, 2, 1]
+    parts = batch.run_batch(s, "cooperative", range(5), record_paths=True)
+    for f in ("runs", "paths", "found", "uncertainty", "alive", "local_uncertainty",
+              "messages_delivered"):
+        np.testing.assert_array_equal(getattr(whole, f), getattr(parts, f))

@@ -26,7 +26,8 @@ class TeamKnowledge:
 
     def __init__(self, grid: Grid, params: PlannerParams, threat: np.ndarray, N: int,
                  committed: np.ndarray, p0: float = 0.5, confirm: str = "sticky",
-                 steps: int = 0, relay: bool = False) -> None:
+                 steps: int = 0, relay: bool = False, delay: int = 0,
+                 window: int | None = None) -> None:
         threat = np.atleast_2d(np.asarray(threat, float))
         R = threat.shape[0]
         self.grid, self.params, self.confirm, self.R, self.N = grid, params, confirm, R, N
@@ -35,17 +36,26 @@ class TeamKnowledge:
         self.rec_state = np.repeat(np.asarray(committed)[:, None, :], N, axis=1)  # (R, i, j)
         self.rec_step = np.zeros((R, N, N), dtype=np.int64)
         self.rec_term = np.zeros((R, N, N), dtype=bool)
-        self.relay = relay
-        # observations by step: where each UAV scanned and what it read
-        self.obs_cell = np.zeros((steps + 1, R, N), dtype=np.int64)
-        self.obs_read = np.zeros((steps + 1, R, N), dtype=bool)
-        self.obs_made = np.zeros((steps + 1, R, N), dtype=bool)
-        # known[s, r, i, j]: UAV i holds observation (s, j) (relay needs it; it also keeps
-        # each observation applied once); learned[s, r, i, j]: the step it learned it
-        self.known = np.zeros((steps + 1, R, N, N), dtype=bool)
-        self.learned = np.full((steps + 1, R, N, N), -1, dtype=np.int64)
         self.rec_learned = np.full((R, N, N), -1, dtype=np.int64)  # when i got its record of j
+        self.relay = relay
+        # Observations are kept for the last W steps only, in rings indexed by step % W:
+        # no older one can still arrive. Without relay one arrives `delay` steps after it
+        # was made; with relay each hop takes delay + 1 steps and a chain of first
+        # learners has at most N - 1 hops, so the last copy arrives N (delay + 1) steps
+        # after (a free-running team, whose hops are not in steps, keeps them all).
+        bound = N * (delay + 1) + 1 if relay else delay + 2
+        self.window = W = min(steps + 1, bound) if window is None else window
+        self.obs_cell = np.zeros((W, R, N), dtype=np.int64)  # where each UAV scanned
+        self.obs_read = np.zeros((W, R, N), dtype=bool)  # what it read
+        self.obs_made = np.zeros((W, R, N), dtype=bool)  # that it scanned
+        self.known = np.zeros((W, R, N, N), dtype=bool)  # [s % W, r, i, j]: i holds (s, j)
+        # what each UAV first learned, by the step it learned it (relay: for one step more)
+        self.news: dict[int, list[tuple[np.ndarray, ...]]] = {}
         self.pending: dict[int, list[tuple]] = {}  # step to apply at -> delivered news
+
+    def knows(self, step: int, run: int, i: int, j: int) -> bool:
+        """UAV ``i`` holds UAV ``j``'s observation of step ``step`` (within the window)."""
+        return bool(self.known[step % self.window, run, i, j])
 
     # -- deciding --------------------------------------------------------------------------
     def views(self, committed: np.ndarray, alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -87,13 +97,16 @@ class TeamKnowledge:
     # -- learning --------------------------------------------------------------------------
     def observe(self, step: int, cells: np.ndarray, readings: np.ndarray, made: np.ndarray) -> None:
         """The observations of step ``step`` (``(R, N)``; ``made``: who scanned)."""
-        self.obs_cell[step], self.obs_read[step], self.obs_made[step] = cells, readings, made
+        w = step % self.window
+        self.obs_cell[w], self.obs_read[w], self.obs_made[w] = cells, readings, made
+        self.known[w] = False  # the slot's old step can no longer arrive
 
     def observe_one(self, step: int, i: int, cell: int, reading: bool, run: int = 0) -> None:
         """UAV ``i``'s observation of its step ``step`` (a free-running team), learned by
         itself at once."""
-        self.obs_cell[step, run, i], self.obs_read[step, run, i] = cell, reading
-        self.obs_made[step, run, i] = True
+        w = step % self.window
+        self.obs_cell[w, run, i], self.obs_read[w, run, i] = cell, reading
+        self.obs_made[w, run, i] = True
         one = np.array([step]), np.array([run]), np.array([i]), np.array([i])
         none = (np.zeros(0, np.int64),) * 5 + (np.zeros(0, bool),)
         self.learn(one, none, step)
@@ -104,7 +117,7 @@ class TeamKnowledge:
         (UAV i of run r gets observation (s, j)), applied in (step, observer) order, each
         once; and records ``recs = (r, i, j, sent, state, terminated)``, kept where newer
         than the one UAV i holds of UAV j."""
-        r0, i0 = np.nonzero(self.obs_made[step])
+        r0, i0 = np.nonzero(self.obs_made[step % self.window])
         own = (np.full(r0.size, step), r0, i0, i0)
         self.learn(tuple(np.concatenate([a, b]) for a, b in zip(own, obs)), recs, step)
 
@@ -118,16 +131,30 @@ class TeamKnowledge:
         flat = ((s * R + r) * N + i) * N + j
         flat, first = np.unique(flat, return_index=True)  # one copy of each
         s, r, i, j = s[first], r[first], i[first], j[first]
-        fresh = ~self.known[s, r, i, j]
-        s, r, i, j = s[fresh], r[fresh], i[fresh], j[fresh]
+        w = s % self.window
+        fresh = ~self.known[w, r, i, j]
+        s, w, r, i, j = s[fresh], w[fresh], r[fresh], i[fresh], j[fresh]
         order = np.lexsort((j, s, i, r))  # per knower: by (step, observer)
-        s, r, i, j = s[order], r[order], i[order], j[order]
+        s, w, r, i, j = s[order], w[order], r[order], i[order], j[order]
         p = self.params
-        self.maps.apply_scans_in_order(r * N + i, self.obs_cell[s, r, j], self.obs_read[s, r, j],
+        self.maps.apply_scans_in_order(r * N + i, self.obs_cell[w, r, j], self.obs_read[w, r, j],
                                        p.pc, p.pf, p.theta, self.confirm)
-        self.known[s, r, i, j] = True
-        self.learned[s, r, i, j] = when[r, i]
+        self.known[w, r, i, j] = True
+        if self.relay:
+            self._remember(s, r, i, j, when)
         self._keep_records(recs, when)
+
+    def _remember(self, s: np.ndarray, r: np.ndarray, i: np.ndarray, j: np.ndarray,
+                  when: np.ndarray) -> None:
+        """File what was first learned by the learner's step, for the relay of the step
+        after; forget what no sender can relay any more."""
+        at = when[r, i]
+        for step in np.unique(at):
+            sel = at == step
+            self.news.setdefault(int(step), []).append((s[sel], r[sel], i[sel], j[sel]))
+        oldest = int(when.min()) - 1
+        for step in [k for k in self.news if k < oldest]:
+            del self.news[step]
 
     def _keep_records(self, recs: tuple[np.ndarray, ...], when: np.ndarray) -> None:
         """The newest candidate of each (r, i, j), if newer than the one held (or the same
@@ -158,7 +185,8 @@ class TeamKnowledge:
         empty = np.zeros(0, dtype=np.int64)
         if not self.relay or step < 1:
             return (empty,) * 4, (empty, empty, empty, empty, empty, np.zeros(0, bool))
-        s, r, k, j = np.nonzero(self.learned == step - 1)  # (later steps: free-running)
+        got = self.news.get(step - 1, [])
+        s, r, k, j = (np.concatenate([g[n] for g in got]) if got else empty for n in range(4))
         rr, kk, jj = np.nonzero(self.rec_learned == step - 1)
         recs = (rr, kk, jj, self.rec_step[rr, kk, jj], self.rec_state[rr, kk, jj],
                 self.rec_term[rr, kk, jj])
