@@ -248,3 +248,20 @@ def test_runs_under_a_radio_are_stepped_in_chunks_that_fit_in_memory_with_the_sa
     for f in ("runs", "paths", "found", "uncertainty", "alive", "local_uncertainty",
               "messages_delivered"):
         np.testing.assert_array_equal(getattr(whole, f), getattr(parts, f))
+
+
+def test_relay_makes_each_uavs_own_map_more_certain_in_paired_runs():
+    """The README's reading of relay, on 120 paired runs (range 4, the paper preset):
+    relay lowers the live UAVs' own-map uncertainty at T_f. On 200 runs the paired
+    difference is -0.020 (z = -7.7), so about -6 is expected here; the bound z < -3.3
+    (one-sided p < 0.0005) leaves a wide margin. Without relay on both sides z is 0."""
+    from sim_bridge.batch import run_batch
+
+    final = {}
+    for relay in ("false", "true"):
+        s = paper("comm_range=4", f"comm_relay={relay}")
+        final[relay] = run_batch(s, "cooperative", range(120)).local_uncertainty[:, -1]
+    d = final["true"] - final["false"]
+    d = d[~np.isnan(d)]  # runs with a UAV alive at T_f under both radios
+    z = d.mean() / (d.std(ddof=1) / math.sqrt(d.size))
+    assert d.size >= 50 and z < -3.3, (d.size, d.mean(), z)
