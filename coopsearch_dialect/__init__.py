@@ -1,4 +1,4 @@
-"""The project's MAVLink dialect: common.xml plus the search-sensor messages.
+"""The project's MAVLink dialect: common.xml plus the search-sensor and mesh messages.
 
 Both sides import this package (the simulated vehicle in ``fake_autopilot`` and the
 ground side); it holds no state of either. It provides
@@ -13,7 +13,10 @@ ground side); it holds no state of either. It provides
   with back-off until acknowledged.
 
 Message ids: COOPSEARCH_SCAN = 59100, COOPSEARCH_SCAN_ACK = 59101,
-COOPSEARCH_SENSOR_STATUS = 59102. The block
+COOPSEARCH_SENSOR_STATUS = 59102; the onboard planners' mesh: COOPSEARCH_MESH_STATE =
+59103 (leading a datagram, followed by its relayed COOPSEARCH_MESH_OBSERVATION = 59104 and
+COOPSEARCH_MESH_RECORD = 59105 frames), COOPSEARCH_MESH_TICK = 59106 (a simulated mesh's
+end of step) and COOPSEARCH_PLANNER_STATUS = 59107 (to the ground watching). The block
 59100-59109 is allocated by no dialect in the mavlink/mavlink repository (its
 ``all.xml`` gives public dialects 52100 upwards and storm32 60000 upwards), so generic
 tools built on common.xml see unknown-but-valid frames and carry on.

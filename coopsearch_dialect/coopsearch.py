@@ -368,6 +368,18 @@ enums["COOPSEARCH_DETECTION"][1] = EnumEntry("COOPSEARCH_DETECTION_TARGET", """T
 COOPSEARCH_DETECTION_ENUM_END = 2
 enums["COOPSEARCH_DETECTION"][2] = EnumEntry("COOPSEARCH_DETECTION_ENUM_END", """""")
 
+# COOPSEARCH_PLANNER_STATE
+enums["COOPSEARCH_PLANNER_STATE"] = Enum()
+enums["COOPSEARCH_PLANNER_STATE"].bitmask = False
+COOPSEARCH_PLANNER_STATE_SEARCHING = 0
+enums["COOPSEARCH_PLANNER_STATE"][0] = EnumEntry("COOPSEARCH_PLANNER_STATE_SEARCHING", """Deciding its vehicle's moves.""")
+COOPSEARCH_PLANNER_STATE_FINISHED = 1
+enums["COOPSEARCH_PLANNER_STATE"][1] = EnumEntry("COOPSEARCH_PLANNER_STATE_FINISHED", """The search is over; the vehicle was sent home.""")
+COOPSEARCH_PLANNER_STATE_VEHICLE_LOST = 2
+enums["COOPSEARCH_PLANNER_STATE"][2] = EnumEntry("COOPSEARCH_PLANNER_STATE_VEHICLE_LOST", """Its vehicle was shot down or stopped answering: it decides no more.""")
+COOPSEARCH_PLANNER_STATE_ENUM_END = 3
+enums["COOPSEARCH_PLANNER_STATE"][3] = EnumEntry("COOPSEARCH_PLANNER_STATE_ENUM_END", """""")
+
 # HL_FAILURE_FLAG
 enums["HL_FAILURE_FLAG"] = Enum()
 enums["HL_FAILURE_FLAG"].bitmask = True
@@ -6329,6 +6341,11 @@ MAVLINK_MSG_ID_UNKNOWN = -2
 MAVLINK_MSG_ID_COOPSEARCH_SCAN = 59100
 MAVLINK_MSG_ID_COOPSEARCH_SCAN_ACK = 59101
 MAVLINK_MSG_ID_COOPSEARCH_SENSOR_STATUS = 59102
+MAVLINK_MSG_ID_COOPSEARCH_MESH_STATE = 59103
+MAVLINK_MSG_ID_COOPSEARCH_MESH_OBSERVATION = 59104
+MAVLINK_MSG_ID_COOPSEARCH_MESH_RECORD = 59105
+MAVLINK_MSG_ID_COOPSEARCH_MESH_TICK = 59106
+MAVLINK_MSG_ID_COOPSEARCH_PLANNER_STATUS = 59107
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6679,6 +6696,233 @@ class MAVLink_coopsearch_sensor_status_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_coopsearch_sensor_status_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_coopsearch_mesh_state_message(MAVLink_message):
+    """
+    An onboard planner's message of one search step to its peers over
+    the mesh: its observation of the step, its committed next state,
+    whether it was terminated. It leads a datagram; with relay, the
+    COOPSEARCH_MESH_OBSERVATION and COOPSEARCH_MESH_RECORD frames that
+    follow in the same datagram carry what the sender learned the step
+    before (as many as the counts say, with the same seq). Sent by the
+    planner's component (MAV_COMP_ID_ONBOARD_COMPUTER) with its
+    vehicle's system id. Receivers drop repeats by (system, session,
+    seq).
+    """
+
+    id = MAVLINK_MSG_ID_COOPSEARCH_MESH_STATE
+    msgname = "COOPSEARCH_MESH_STATE"
+    fieldnames = ["session", "seq", "step", "cell_x", "cell_y", "detection", "next_x", "next_y", "next_heading", "terminated", "observations", "records"]
+    ordered_fieldnames = ["session", "seq", "step", "cell_x", "cell_y", "next_x", "next_y", "detection", "next_heading", "terminated", "observations", "records"]
+    fieldtypes = ["uint32_t", "uint32_t", "uint32_t", "int32_t", "int32_t", "uint8_t", "int32_t", "int32_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"detection": "COOPSEARCH_DETECTION"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<IIIiiiiBBBBB")
+    orders = [0, 1, 2, 3, 4, 7, 5, 6, 8, 9, 10, 11]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 202
+    unpacker = struct.Struct("<IIIiiiiBBBBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, session: int, seq: int, step: int, cell_x: int, cell_y: int, detection: int, next_x: int, next_y: int, next_heading: int, terminated: int, observations: int, records: int):
+        MAVLink_message.__init__(self, MAVLink_coopsearch_mesh_state_message.id, MAVLink_coopsearch_mesh_state_message.msgname)
+        self._fieldnames = MAVLink_coopsearch_mesh_state_message.fieldnames
+        self._instance_field = MAVLink_coopsearch_mesh_state_message.instance_field
+        self._instance_offset = MAVLink_coopsearch_mesh_state_message.instance_offset
+        self.session = session
+        self.seq = seq
+        self.step = step
+        self.cell_x = cell_x
+        self.cell_y = cell_y
+        self.detection = detection
+        self.next_x = next_x
+        self.next_y = next_y
+        self.next_heading = next_heading
+        self.terminated = terminated
+        self.observations = observations
+        self.records = records
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.session, self.seq, self.step, self.cell_x, self.cell_y, self.next_x, self.next_y, self.detection, self.next_heading, self.terminated, self.observations, self.records), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_coopsearch_mesh_state_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_coopsearch_mesh_observation_message(MAVLink_message):
+    """
+    One observation relayed in a COOPSEARCH_MESH_STATE datagram.
+    """
+
+    id = MAVLINK_MSG_ID_COOPSEARCH_MESH_OBSERVATION
+    msgname = "COOPSEARCH_MESH_OBSERVATION"
+    fieldnames = ["seq", "observer", "step", "cell_x", "cell_y", "detection"]
+    ordered_fieldnames = ["seq", "step", "cell_x", "cell_y", "observer", "detection"]
+    fieldtypes = ["uint32_t", "uint8_t", "uint32_t", "int32_t", "int32_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"detection": "COOPSEARCH_DETECTION"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<IIiiBB")
+    orders = [0, 4, 1, 2, 3, 5]
+    lengths = [1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0]
+    crc_extra = 157
+    unpacker = struct.Struct("<IIiiBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, seq: int, observer: int, step: int, cell_x: int, cell_y: int, detection: int):
+        MAVLink_message.__init__(self, MAVLink_coopsearch_mesh_observation_message.id, MAVLink_coopsearch_mesh_observation_message.msgname)
+        self._fieldnames = MAVLink_coopsearch_mesh_observation_message.fieldnames
+        self._instance_field = MAVLink_coopsearch_mesh_observation_message.instance_field
+        self._instance_offset = MAVLink_coopsearch_mesh_observation_message.instance_offset
+        self.seq = seq
+        self.observer = observer
+        self.step = step
+        self.cell_x = cell_x
+        self.cell_y = cell_y
+        self.detection = detection
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.seq, self.step, self.cell_x, self.cell_y, self.observer, self.detection), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_coopsearch_mesh_observation_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_coopsearch_mesh_record_message(MAVLink_message):
+    """
+    One record of another vehicle relayed in a COOPSEARCH_MESH_STATE
+    datagram: its committed next state as sent at a step.
+    """
+
+    id = MAVLINK_MSG_ID_COOPSEARCH_MESH_RECORD
+    msgname = "COOPSEARCH_MESH_RECORD"
+    fieldnames = ["seq", "about", "sent_step", "next_x", "next_y", "next_heading", "terminated"]
+    ordered_fieldnames = ["seq", "sent_step", "next_x", "next_y", "about", "next_heading", "terminated"]
+    fieldtypes = ["uint32_t", "uint8_t", "uint32_t", "int32_t", "int32_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<IIiiBBB")
+    orders = [0, 4, 1, 2, 3, 5, 6]
+    lengths = [1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 93
+    unpacker = struct.Struct("<IIiiBBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, seq: int, about: int, sent_step: int, next_x: int, next_y: int, next_heading: int, terminated: int):
+        MAVLink_message.__init__(self, MAVLink_coopsearch_mesh_record_message.id, MAVLink_coopsearch_mesh_record_message.msgname)
+        self._fieldnames = MAVLink_coopsearch_mesh_record_message.fieldnames
+        self._instance_field = MAVLink_coopsearch_mesh_record_message.instance_field
+        self._instance_offset = MAVLink_coopsearch_mesh_record_message.instance_offset
+        self.seq = seq
+        self.about = about
+        self.sent_step = sent_step
+        self.next_x = next_x
+        self.next_y = next_y
+        self.next_heading = next_heading
+        self.terminated = terminated
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.seq, self.sent_step, self.next_x, self.next_y, self.about, self.next_heading, self.terminated), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_coopsearch_mesh_record_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_coopsearch_mesh_tick_message(MAVLink_message):
+    """
+    From a simulated mesh that runs in lockstep with the world, to
+    every planner: every mesh datagram due by the end of this step has
+    been delivered. A real mesh sends none: planners then apply what
+    has arrived when they decide.
+    """
+
+    id = MAVLINK_MSG_ID_COOPSEARCH_MESH_TICK
+    msgname = "COOPSEARCH_MESH_TICK"
+    fieldnames = ["step"]
+    ordered_fieldnames = ["step"]
+    fieldtypes = ["uint32_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<I")
+    orders = [0]
+    lengths = [1]
+    array_lengths = [0]
+    crc_extra = 75
+    unpacker = struct.Struct("<I")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, step: int):
+        MAVLink_message.__init__(self, MAVLink_coopsearch_mesh_tick_message.id, MAVLink_coopsearch_mesh_tick_message.msgname)
+        self._fieldnames = MAVLink_coopsearch_mesh_tick_message.fieldnames
+        self._instance_field = MAVLink_coopsearch_mesh_tick_message.instance_field
+        self._instance_offset = MAVLink_coopsearch_mesh_tick_message.instance_offset
+        self.step = step
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.step), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_coopsearch_mesh_tick_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_coopsearch_planner_status_message(MAVLink_message):
+    """
+    An onboard planner's state, sent to the ground station watching
+    after each step it applied, and once per second.
+    """
+
+    id = MAVLINK_MSG_ID_COOPSEARCH_PLANNER_STATUS
+    msgname = "COOPSEARCH_PLANNER_STATUS"
+    fieldnames = ["step", "local_uncertainty", "state"]
+    ordered_fieldnames = ["local_uncertainty", "step", "state"]
+    fieldtypes = ["uint32_t", "double", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"state": "COOPSEARCH_PLANNER_STATE"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<dIB")
+    orders = [1, 0, 2]
+    lengths = [1, 1, 1]
+    array_lengths = [0, 0, 0]
+    crc_extra = 137
+    unpacker = struct.Struct("<dIB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, step: int, local_uncertainty: float, state: int):
+        MAVLink_message.__init__(self, MAVLink_coopsearch_planner_status_message.id, MAVLink_coopsearch_planner_status_message.msgname)
+        self._fieldnames = MAVLink_coopsearch_planner_status_message.fieldnames
+        self._instance_field = MAVLink_coopsearch_planner_status_message.instance_field
+        self._instance_offset = MAVLink_coopsearch_planner_status_message.instance_offset
+        self.step = step
+        self.local_uncertainty = local_uncertainty
+        self.state = state
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.local_uncertainty, self.step, self.state), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_coopsearch_planner_status_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -16757,6 +17001,11 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_COOPSEARCH_SCAN: MAVLink_coopsearch_scan_message,
     MAVLINK_MSG_ID_COOPSEARCH_SCAN_ACK: MAVLink_coopsearch_scan_ack_message,
     MAVLINK_MSG_ID_COOPSEARCH_SENSOR_STATUS: MAVLink_coopsearch_sensor_status_message,
+    MAVLINK_MSG_ID_COOPSEARCH_MESH_STATE: MAVLink_coopsearch_mesh_state_message,
+    MAVLINK_MSG_ID_COOPSEARCH_MESH_OBSERVATION: MAVLink_coopsearch_mesh_observation_message,
+    MAVLINK_MSG_ID_COOPSEARCH_MESH_RECORD: MAVLink_coopsearch_mesh_record_message,
+    MAVLINK_MSG_ID_COOPSEARCH_MESH_TICK: MAVLink_coopsearch_mesh_tick_message,
+    MAVLINK_MSG_ID_COOPSEARCH_PLANNER_STATUS: MAVLink_coopsearch_planner_status_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17466,6 +17715,170 @@ class MAVLink(object):
 
         """
         self.send(self.coopsearch_sensor_status_encode(session, next_seq, step, time_usec, unacked), force_mavlink1=force_mavlink1)
+
+    def coopsearch_mesh_state_encode(self, session: int, seq: int, step: int, cell_x: int, cell_y: int, detection: int, next_x: int, next_y: int, next_heading: int, terminated: int, observations: int, records: int) -> MAVLink_coopsearch_mesh_state_message:
+        """
+        An onboard planner's message of one search step to its peers over the
+        mesh: its observation of the step, its committed next state,
+        whether it was terminated. It leads a datagram; with relay,
+        the COOPSEARCH_MESH_OBSERVATION and COOPSEARCH_MESH_RECORD
+        frames that follow in the same datagram carry what the sender
+        learned the step before (as many as the counts say, with the
+        same seq). Sent by the planner's component
+        (MAV_COMP_ID_ONBOARD_COMPUTER) with its vehicle's system id.
+        Receivers drop repeats by (system, session, seq).
+
+        session                   : Random non-zero number chosen when the planner starts. (type:uint32_t)
+        seq                       : Datagram sequence number of the sender, 0, 1, 2, ... within the session. (type:uint32_t)
+        step                      : Search step of the observation. (type:uint32_t)
+        cell_x                    : Column of the cell the sender scanned at this step. (type:int32_t)
+        cell_y                    : Row of the cell the sender scanned at this step. (type:int32_t)
+        detection                 : Its reading. (type:uint8_t, values:COOPSEARCH_DETECTION)
+        next_x                    : Column of the sender's committed next cell. (type:int32_t)
+        next_y                    : Row of the sender's committed next cell. (type:int32_t)
+        next_heading              : Heading of the committed next state, 0..7 = N, NE, E, SE, S, SW, W, NW. (type:uint8_t)
+        terminated                : 1: the sender's vehicle was shot down at this step (its last message) or is lost. (type:uint8_t)
+        observations              : Number of COOPSEARCH_MESH_OBSERVATION frames that follow in this datagram. (type:uint8_t)
+        records                   : Number of COOPSEARCH_MESH_RECORD frames that follow in this datagram. (type:uint8_t)
+
+        """
+        return MAVLink_coopsearch_mesh_state_message(session, seq, step, cell_x, cell_y, detection, next_x, next_y, next_heading, terminated, observations, records)
+
+    def coopsearch_mesh_state_send(self, session: int, seq: int, step: int, cell_x: int, cell_y: int, detection: int, next_x: int, next_y: int, next_heading: int, terminated: int, observations: int, records: int, force_mavlink1: bool = False) -> None:
+        """
+        An onboard planner's message of one search step to its peers over the
+        mesh: its observation of the step, its committed next state,
+        whether it was terminated. It leads a datagram; with relay,
+        the COOPSEARCH_MESH_OBSERVATION and COOPSEARCH_MESH_RECORD
+        frames that follow in the same datagram carry what the sender
+        learned the step before (as many as the counts say, with the
+        same seq). Sent by the planner's component
+        (MAV_COMP_ID_ONBOARD_COMPUTER) with its vehicle's system id.
+        Receivers drop repeats by (system, session, seq).
+
+        session                   : Random non-zero number chosen when the planner starts. (type:uint32_t)
+        seq                       : Datagram sequence number of the sender, 0, 1, 2, ... within the session. (type:uint32_t)
+        step                      : Search step of the observation. (type:uint32_t)
+        cell_x                    : Column of the cell the sender scanned at this step. (type:int32_t)
+        cell_y                    : Row of the cell the sender scanned at this step. (type:int32_t)
+        detection                 : Its reading. (type:uint8_t, values:COOPSEARCH_DETECTION)
+        next_x                    : Column of the sender's committed next cell. (type:int32_t)
+        next_y                    : Row of the sender's committed next cell. (type:int32_t)
+        next_heading              : Heading of the committed next state, 0..7 = N, NE, E, SE, S, SW, W, NW. (type:uint8_t)
+        terminated                : 1: the sender's vehicle was shot down at this step (its last message) or is lost. (type:uint8_t)
+        observations              : Number of COOPSEARCH_MESH_OBSERVATION frames that follow in this datagram. (type:uint8_t)
+        records                   : Number of COOPSEARCH_MESH_RECORD frames that follow in this datagram. (type:uint8_t)
+
+        """
+        self.send(self.coopsearch_mesh_state_encode(session, seq, step, cell_x, cell_y, detection, next_x, next_y, next_heading, terminated, observations, records), force_mavlink1=force_mavlink1)
+
+    def coopsearch_mesh_observation_encode(self, seq: int, observer: int, step: int, cell_x: int, cell_y: int, detection: int) -> MAVLink_coopsearch_mesh_observation_message:
+        """
+        One observation relayed in a COOPSEARCH_MESH_STATE datagram.
+
+        seq                       : The seq of the COOPSEARCH_MESH_STATE it travels with. (type:uint32_t)
+        observer                  : System id of the vehicle that made the observation. (type:uint8_t)
+        step                      : Search step of the observation. (type:uint32_t)
+        cell_x                    : Column of the cell scanned. (type:int32_t)
+        cell_y                    : Row of the cell scanned. (type:int32_t)
+        detection                 : The reading. (type:uint8_t, values:COOPSEARCH_DETECTION)
+
+        """
+        return MAVLink_coopsearch_mesh_observation_message(seq, observer, step, cell_x, cell_y, detection)
+
+    def coopsearch_mesh_observation_send(self, seq: int, observer: int, step: int, cell_x: int, cell_y: int, detection: int, force_mavlink1: bool = False) -> None:
+        """
+        One observation relayed in a COOPSEARCH_MESH_STATE datagram.
+
+        seq                       : The seq of the COOPSEARCH_MESH_STATE it travels with. (type:uint32_t)
+        observer                  : System id of the vehicle that made the observation. (type:uint8_t)
+        step                      : Search step of the observation. (type:uint32_t)
+        cell_x                    : Column of the cell scanned. (type:int32_t)
+        cell_y                    : Row of the cell scanned. (type:int32_t)
+        detection                 : The reading. (type:uint8_t, values:COOPSEARCH_DETECTION)
+
+        """
+        self.send(self.coopsearch_mesh_observation_encode(seq, observer, step, cell_x, cell_y, detection), force_mavlink1=force_mavlink1)
+
+    def coopsearch_mesh_record_encode(self, seq: int, about: int, sent_step: int, next_x: int, next_y: int, next_heading: int, terminated: int) -> MAVLink_coopsearch_mesh_record_message:
+        """
+        One record of another vehicle relayed in a COOPSEARCH_MESH_STATE
+        datagram: its committed next state as sent at a step.
+
+        seq                       : The seq of the COOPSEARCH_MESH_STATE it travels with. (type:uint32_t)
+        about                     : System id of the vehicle the record is of. (type:uint8_t)
+        sent_step                 : The step that vehicle sent it at. (type:uint32_t)
+        next_x                    : Column of its committed next cell. (type:int32_t)
+        next_y                    : Row of its committed next cell. (type:int32_t)
+        next_heading              : Heading of its committed next state, 0..7. (type:uint8_t)
+        terminated                : 1: it said it was terminated. (type:uint8_t)
+
+        """
+        return MAVLink_coopsearch_mesh_record_message(seq, about, sent_step, next_x, next_y, next_heading, terminated)
+
+    def coopsearch_mesh_record_send(self, seq: int, about: int, sent_step: int, next_x: int, next_y: int, next_heading: int, terminated: int, force_mavlink1: bool = False) -> None:
+        """
+        One record of another vehicle relayed in a COOPSEARCH_MESH_STATE
+        datagram: its committed next state as sent at a step.
+
+        seq                       : The seq of the COOPSEARCH_MESH_STATE it travels with. (type:uint32_t)
+        about                     : System id of the vehicle the record is of. (type:uint8_t)
+        sent_step                 : The step that vehicle sent it at. (type:uint32_t)
+        next_x                    : Column of its committed next cell. (type:int32_t)
+        next_y                    : Row of its committed next cell. (type:int32_t)
+        next_heading              : Heading of its committed next state, 0..7. (type:uint8_t)
+        terminated                : 1: it said it was terminated. (type:uint8_t)
+
+        """
+        self.send(self.coopsearch_mesh_record_encode(seq, about, sent_step, next_x, next_y, next_heading, terminated), force_mavlink1=force_mavlink1)
+
+    def coopsearch_mesh_tick_encode(self, step: int) -> MAVLink_coopsearch_mesh_tick_message:
+        """
+        From a simulated mesh that runs in lockstep with the world, to every
+        planner: every mesh datagram due by the end of this step has
+        been delivered. A real mesh sends none: planners then apply
+        what has arrived when they decide.
+
+        step                      : The search step completed. (type:uint32_t)
+
+        """
+        return MAVLink_coopsearch_mesh_tick_message(step)
+
+    def coopsearch_mesh_tick_send(self, step: int, force_mavlink1: bool = False) -> None:
+        """
+        From a simulated mesh that runs in lockstep with the world, to every
+        planner: every mesh datagram due by the end of this step has
+        been delivered. A real mesh sends none: planners then apply
+        what has arrived when they decide.
+
+        step                      : The search step completed. (type:uint32_t)
+
+        """
+        self.send(self.coopsearch_mesh_tick_encode(step), force_mavlink1=force_mavlink1)
+
+    def coopsearch_planner_status_encode(self, step: int, local_uncertainty: float, state: int) -> MAVLink_coopsearch_planner_status_message:
+        """
+        An onboard planner's state, sent to the ground station watching after
+        each step it applied, and once per second.
+
+        step                      : Last search step whose news the planner applied. (type:uint32_t)
+        local_uncertainty         : Residual uncertainty U (eq. 28 of the search model) of the planner's own certainty map after that step. (type:double)
+        state                     : What the planner is doing. (type:uint8_t, values:COOPSEARCH_PLANNER_STATE)
+
+        """
+        return MAVLink_coopsearch_planner_status_message(step, local_uncertainty, state)
+
+    def coopsearch_planner_status_send(self, step: int, local_uncertainty: float, state: int, force_mavlink1: bool = False) -> None:
+        """
+        An onboard planner's state, sent to the ground station watching after
+        each step it applied, and once per second.
+
+        step                      : Last search step whose news the planner applied. (type:uint32_t)
+        local_uncertainty         : Residual uncertainty U (eq. 28 of the search model) of the planner's own certainty map after that step. (type:double)
+        state                     : What the planner is doing. (type:uint8_t, values:COOPSEARCH_PLANNER_STATE)
+
+        """
+        self.send(self.coopsearch_planner_status_encode(step, local_uncertainty, state), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """
