@@ -9,6 +9,7 @@ Subcommands:
   upload      send a .plan or .waypoints mission to a vehicle, and check it reads back
   download    fetch a vehicle's mission into a .plan or .waypoints file
   scenario    print a resolved scenario as TOML (a starting point for --scenario FILE)
+  onboard     one vehicle's companion planner (no central planner)
 
 The ground side's own commands (upload, download) come from :mod:`mission_ctrl.cli`.
 Bad input (a scenario that breaks a rule, a misspelt key, an unreadable file, an option
@@ -24,14 +25,14 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from fake_autopilot.flavours import flavour_names
-from mission_ctrl.cli import (CliError, Parser, add_ground_commands, add_signing_arg, endpoint,
-                              number, path_arg, probability, run_command)
+from mission_ctrl.cli import CliError, Parser, add_ground_commands, path_arg, run_command
 
 from mission_ctrl.link.flavours import cli_names
 from mission_ctrl.plans.formats import format_names
 
 from . import scenario as sc
+from .cli_mavlink import add_mavlink_args, check_transport, loop_options
+from .onboard_cli import add_onboard
 from .sweep_plot import plot_against
 from .output import out_folder, plot_warning
 from .single_run import guarded, run_mission
@@ -56,10 +57,6 @@ def _resolve(args: argparse.Namespace, extra: dict | None = None) -> sc.Scenario
     if extra:
         s = sc.from_dict({k: v for k, v in extra.items() if v is not None}, s)
     return s
-
-
-MAX_SPEEDUP = 1000.0  # the built-in vehicles keep pace to about 800x (README, Performance)
-MAX_LATENCY_MS = 10_000.0  # beyond a few seconds every vehicle is declared lost anyway
 
 
 def _out_folder(args: argparse.Namespace, kind: str, reuse: bool = False) -> Path:
@@ -100,32 +97,6 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return plot_warning(out)
 
 
-def _add_mavlink_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("MAVLink transport")
-    clock = g.add_mutually_exclusive_group()
-    clock.add_argument("--lockstep", action="store_true",
-                       help="the world waits for the planner at every step (the default; "
-                       "deterministic, equal to --transport direct)")
-    clock.add_argument("--speedup", type=number(0, MAX_SPEEDUP, lo_open=True), metavar="X",
-                       help=f"free-running clock at X times real time, 0 < X <= {MAX_SPEEDUP:g} "
-                       "(faster, the vehicles' physics and the ground's round trips fall "
-                       "behind the clock and every vehicle is declared lost)")
-    g.add_argument("--loss", type=probability, default=0.0, metavar="P",
-                   help="packet loss each way injected in the built-in vehicles, in [0, 1)")
-    g.add_argument("--latency-ms", type=number(0, MAX_LATENCY_MS), default=0.0, metavar="MS",
-                   help=f"latency injected in the built-in vehicles, 0..{MAX_LATENCY_MS:g} ms")
-    g.add_argument("--autopilot", choices=sorted(flavour_names()), default="ardupilot",
-                   help="flavour of the built-in vehicles")
-    g.add_argument("--vehicle", choices=("copter",), default="copter",  # the search flies copters
-                   help="kind of the built-in vehicles")
-    g.add_argument("--gcs", type=endpoint, metavar="ENDPOINT",
-                   help="also show the team to a ground station, e.g. udpout:127.0.0.1:14550 "
-                   "(QGroundControl) or udpout:127.0.0.1:14551 (MAVProxy --master=udpin:...)")
-    add_signing_arg(g)  # the built-in vehicles get the key too
-    g.add_argument("--connect", type=endpoint, action="append", default=[], metavar="ENDPOINT",
-                   help="fly external autopilots at these endpoints instead (repeatable)")
-
-
 def cmd_demo(args: argparse.Namespace) -> int:
     args.kind = "demo"
     return cmd_run(args)
@@ -137,36 +108,10 @@ def _progress_bar(total: int, quiet: bool, desc: str):
     return tqdm(total=total, unit="step", disable=quiet or None, desc=desc, dynamic_ncols=True)
 
 
-def _check_transport(args: argparse.Namespace) -> None:
-    """Refuse options the chosen transport would silently ignore."""
-    if args.transport == "direct":
-        given = [o for o, v in (("--loss", args.loss), ("--latency-ms", args.latency_ms),
-                                ("--speedup", args.speedup), ("--gcs", args.gcs),
-                                ("--connect", args.connect),
-                                ("--signing-key", args.signing_key)) if v]
-        if given:
-            raise CliError(f"{', '.join(given)}: only with --transport mavlink (the direct "
-                           "transport has no link or clock to act on)")
-    elif args.connect and (args.loss or args.latency_ms):
-        raise CliError("--loss and --latency-ms act on the built-in vehicles, "
-                       "not on external ones (--connect)")
-
-
-def _loop_options(args: argparse.Namespace):
-    if args.transport == "direct":
-        return None
-    from .closed_loop import LoopOptions
-
-    return LoopOptions(lockstep=args.speedup is None, speedup=args.speedup or 10.0,
-                       loss=args.loss, latency_ms=args.latency_ms, autopilot=args.autopilot,
-                       vehicle=args.vehicle, gcs=args.gcs, connect=tuple(args.connect),
-                       signing_key=args.signing_key)
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     s = _resolve(args, {"T_f": args.steps, "seed": args.seed})
     sc.parse_strategy(args.strategy)  # refuse an unknown strategy before anything runs
-    _check_transport(args)
+    check_transport(args)
     out = _out_folder(args, getattr(args, "kind", "run"))
     T_f, seed = s.search.T_f, s.experiment.seed
     bar = _progress_bar(T_f, args.quiet, f"{args.strategy} ({args.transport})")
@@ -179,7 +124,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"step {t}/{T_f}  {post}  {extra}".rstrip(), flush=True)
 
     try:
-        summary = run_mission(s, args.strategy, seed, out, progress, _loop_options(args),
+        summary = run_mission(s, args.strategy, seed, out, progress, loop_options(args),
                               log=None if args.quiet else (lambda m: bar.write(f"  {m}")))
     finally:
         bar.close()
@@ -301,7 +246,7 @@ def _add_run_and_demo(sub) -> None:
     p.add_argument("--seed", type=int, help="seed; the same as run 0 of an experiment with this seed")
     p.add_argument("--steps", type=int, help=f"mission length T_f, 1..{sc.MAX_T_F:,} steps")
     p.add_argument("--transport", choices=("direct", "mavlink"), default="direct")
-    _add_mavlink_args(p)
+    add_mavlink_args(p)
     _add_out(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_run)
@@ -315,7 +260,7 @@ def _add_run_and_demo(sub) -> None:
     _add_scenario_args(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, help=f"mission length T_f, 1..{sc.MAX_T_F:,} steps")
-    _add_mavlink_args(p)
+    add_mavlink_args(p)
     _add_out(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=cmd_demo, strategy="cooperative", transport="mavlink")
@@ -378,6 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep(sub)
     _add_plan(sub)
     add_ground_commands(sub)
+    add_onboard(sub, _add_scenario_args)
     p = sub.add_parser(
         "scenario", help="print the resolved scenario as TOML",
         description="Print a preset or file with --set overrides applied, as TOML.",

@@ -52,6 +52,7 @@ class LoopOptions:
     gcs: str | None = None  # a ground station endpoint that watches the team (udpout:HOST:PORT)
     connect: tuple[str, ...] = ()  # external autopilots instead of built-in ones
     signing_key: bytes | None = None  # MAVLink 2 signing on every link (and built-in vehicle)
+    planners: str = "ground"  # or "onboard": a companion process per vehicle (onboard_run)
 
     def clock(self) -> Lockstep | FreeRunning:
         return Lockstep() if self.lockstep else FreeRunning(self.speedup)

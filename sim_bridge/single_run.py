@@ -37,9 +37,10 @@ def run_mission(scenario: Scenario, strategy: str, seed: int, out: Path,
     if opts is None:
         return run_direct(scenario, strategy, seed, out, progress)
     from .closed_loop import run_mavlink
+    from .onboard_run import run_onboard
 
-    summary = guarded(out, lambda: run_mavlink(scenario, strategy, seed, out, opts, progress,
-                                               log=log))
+    fly = run_onboard if opts.planners == "onboard" else run_mavlink
+    summary = guarded(out, lambda: fly(scenario, strategy, seed, out, opts, progress, log=log))
     finish_status(out, summary.get("error"))
     return summary
 

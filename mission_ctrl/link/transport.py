@@ -175,14 +175,19 @@ class Transport:
 
     def _forward_up(self, m: Any) -> None:
         """A vehicle's frame, unchanged, to the ground station watching (if any)."""
+        self.send_up(bytes(m.get_msgbuf()))
+
+    def send_up(self, data: bytes) -> bool:
+        """Frames of our own (already packed) to the ground station watching, if any."""
         fw = self.forward
         if fw is None or fw.peer is None and not fw.parsers:
-            return
-        addr = fw.peer or next(iter(fw.parsers))
+            return False
         try:
-            fw.sock.sendto(bytes(m.get_msgbuf()), addr)
+            fw.sock.sendto(data, fw.peer or next(iter(fw.parsers)))
+            return True
         except OSError:
             self.counters.send_errors += 1
+            return False
 
     def _forward_down(self, m: Any) -> None:
         """A ground station's frame to the vehicle it addresses (or to all)."""

@@ -1,0 +1,156 @@
+"""The ground station when every vehicle plans for itself: it watches, commands nothing.
+
+Each onboard planner forwards its vehicle's frames to the ground and adds its own
+COOPSEARCH_PLANNER_STATUS. From them the watcher keeps the fused map (every scan, each
+step's in vehicle order: what a ground that hears every scan knows), who is lost, and
+each planner's own-map uncertainty, step by step, as a lockstep search reports them:
+step t is complete once every vehicle alive at t has reported its scan of step t + 1 or
+is lost, and every survivor's planner has said it applied step t (or fell silent).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from coopsearch_dialect import Scan, mavlink
+
+from ..link import GroundLink
+from ..link.liveness import LivenessPolicy, Loss
+from ..search.session import SearchSession
+from .loop import StepReport
+from .team import ControlConfig
+
+OnWatch = Callable[[int, SearchSession, StepReport, float], None]
+
+
+@dataclass
+class PlannerView:
+    """What the ground heard of one planner."""
+
+    applied: dict[int, float] = field(default_factory=dict)  # step -> its own-map U
+    state: int = mavlink.COOPSEARCH_PLANNER_STATE_SEARCHING
+    heard: float = -1.0
+    stopped: tuple[int, str] | None = None  # (step, why) it stopped deciding
+
+
+class Watcher:
+    """Watches a team of onboard planners fly one :class:`SearchSession` (R = 1)."""
+
+    def __init__(self, link: GroundLink, session: SearchSession, sysids: Sequence[int],
+                 T_f: int, cfg: ControlConfig | None = None,
+                 closed: Callable[[int], bool] = lambda k: True) -> None:
+        self.link, self.session, self.sysids, self.T_f = link, session, list(sysids), T_f
+        self.cfg = cfg or ControlConfig()
+        self.closed = closed  # whether the mesh closed a step (its counts are known)
+        self.liveness = LivenessPolicy(link.liveness.heartbeat_timeout, self.cfg.step_timeout,
+                                       link.liveness.silence_grace)
+        self.index = {s: i for i, s in enumerate(self.sysids)}
+        self.planners = [PlannerView() for _ in self.sysids]
+        self.scans: dict[tuple[int, int], Scan] = {}
+        self.losses: dict[int, Loss | str] = {}
+        self.cells: list[list[int]] = [[] for _ in self.sysids]  # cells reported, per vehicle
+        link.listeners.append(self._on_message)
+
+    def _on_message(self, m) -> None:
+        if m.get_type() != "COOPSEARCH_PLANNER_STATUS":
+            return
+        i = self.index.get(m.get_srcSystem())
+        if i is None:
+            return
+        v = self.planners[i]
+        v.applied[int(m.step)] = float(m.local_uncertainty)
+        v.state, v.heard = int(m.state), self.link.clock()
+
+    def _collect(self) -> None:
+        for scan in self.link.take_scans():
+            i = self.index.get(scan.system)
+            if i is not None and (scan.step, i) not in self.scans:
+                self.scans[(scan.step, i)] = scan
+
+    def _gone(self, i: int, now: float) -> Loss | str | None:
+        loss = self.link.vehicles[self.sysids[i]].loss
+        if loss is None:
+            return None
+        if not self.liveness.recovers(loss):
+            return loss
+        return self.liveness.silent_too_long(loss, now)
+
+    def _wait_scans(self, step: int) -> list[int]:
+        """Until every live vehicle reported scan ``step`` or is lost; the lost."""
+        start = self.link.clock()
+        while True:
+            self._collect()
+            now = self.link.clock()
+            alive = self.session.alive[0]
+            missing = [i for i in np.flatnonzero(alive) if (step, i) not in self.scans]
+            gone = {i: why for i in missing if (why := self._gone(i, now)) is not None}
+            stalled = self.liveness.no_progress(start, now, f"no scan of step {step}")
+            if len(gone) == len(missing) or stalled is not None:
+                for i in missing:
+                    self.losses[i] = gone.get(i) or stalled
+                return missing
+            self.link.pump(0.005)
+
+    def _wait_planners(self, t: int) -> None:
+        """Until every live vehicle's planner applied step ``t`` (or is silent), and the
+        mesh closed it."""
+        start = self.link.clock()
+        grace = self.liveness.silence_grace
+        while True:
+            now = self.link.clock()
+            waiting = [i for i in np.flatnonzero(self.session.alive[0])
+                       if t not in self.planners[i].applied
+                       and self.planners[i].stopped is None]
+            for i in waiting:
+                v = self.planners[i]
+                if v.heard >= 0 and now - v.heard > grace:
+                    v.stopped = (max(v.applied, default=0), "its planner fell silent")
+            if (not waiting and self.closed(t)) or \
+                    self.liveness.no_progress(start, now, "") is not None:
+                return
+            self.link.pump(0.005)
+
+    def _apply(self, step: int) -> None:
+        ses, Lx = self.session, self.session.grid.Lx
+        for i in np.flatnonzero(ses.alive[0]):
+            scan = self.scans.pop((step, i), None)
+            if scan is not None:
+                ses.report_scan(int(i), scan.cell_y * Lx + scan.cell_x, bool(scan.detection))
+                self.cells[i].append(scan.cell_y * Lx + scan.cell_x)
+
+    def local_uncertainty(self, t: int) -> float:
+        """Mean over live vehicles of their planners' own-map U after step ``t``."""
+        u = [self.planners[i].applied[t] for i in np.flatnonzero(self.session.alive[0])
+             if t in self.planners[i].applied]
+        return float(np.mean(u)) if u else float("nan")
+
+    def run(self, on_step: OnWatch) -> None:
+        """Watch T_f steps: ``on_step(t, session, report, local_uncertainty)`` for each."""
+        ses = self.session
+        self._wait_planners(0)
+        on_step(0, ses, StepReport(0, int(ses.alive.sum()), 0), self.local_uncertainty(0))
+        for t in range(1, self.T_f + 1):
+            self._wait_scans(t)  # the scans of step t (their fate at t - 1 was waited for)
+            self._apply(t)
+            lost = self._wait_scans(t + 1)  # deaths of step t: no scan of step t + 1
+            mask = np.zeros((1, ses.N), dtype=bool)
+            mask[0, lost] = True
+            ses.report_loss(mask)
+            ses.reach(t)
+            self._wait_planners(t)
+            on_step(t, ses, StepReport(t, int(ses.alive.sum()), 0,
+                                       [self.sysids[i] for i in lost]),
+                    self.local_uncertainty(t))
+
+    def stopped_deciding(self) -> dict[int, str]:
+        """Vehicle index -> when and why its planner stopped before the end, in words."""
+        out = {}
+        for i, v in enumerate(self.planners):
+            if v.stopped is not None:
+                out[i] = f"silent after step {v.stopped[0]}: {v.stopped[1]}"
+            elif v.state == mavlink.COOPSEARCH_PLANNER_STATE_VEHICLE_LOST:
+                out[i] = f"stopped after step {max(v.applied, default=0)}: its vehicle was lost"
+        return out
