@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import signal
-import sys
 from pathlib import Path
 
 from mission_ctrl.cli import CliError, add_signing_arg, endpoint, sysid
@@ -104,9 +103,3 @@ def cmd_onboard(args: argparse.Namespace) -> int:
         return 130
     finally:
         planner.close()
-
-
-if __name__ == "__main__":  # pragma: no cover
-    from .cli import main
-
-    sys.exit(main())

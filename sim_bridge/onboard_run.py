@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -144,6 +145,8 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
     session = SearchSession(grid, params, sim.threat[0], q.N, q.p0, q.confirm)
     mesh = SimMesh(comm, seed, source.sysids, grid, q.T_f, opts.signing_key).start()
     link = GroundLink(["udpin:127.0.0.1:0"], team=source.sysids, signing_key=opts.signing_key)
+    # five vehicles' telemetry in bursts while the world flies fast: room for them
+    link.transport.endpoints[0].sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
     companions = Companions(out)
     watcher = Watcher(link, session, source.sysids, q.T_f,
                       ControlConfig(step_timeout=opts.step_timeout),

@@ -149,8 +149,9 @@ class Watcher:
         """Vehicle index -> when and why its planner stopped before the end, in words."""
         out = {}
         for i, v in enumerate(self.planners):
-            if v.stopped is not None:
-                out[i] = f"silent after step {v.stopped[0]}: {v.stopped[1]}"
-            elif v.state == mavlink.COOPSEARCH_PLANNER_STATE_VEHICLE_LOST:
-                out[i] = f"stopped after step {max(v.applied, default=0)}: its vehicle was lost"
+            last = max(v.applied, default=0)
+            if v.state == mavlink.COOPSEARCH_PLANNER_STATE_VEHICLE_LOST:
+                out[i] = f"stopped after step {last}: its vehicle was lost"
+            elif last < self.T_f:
+                out[i] = f"silent after step {last}: its planner fell silent"
         return out

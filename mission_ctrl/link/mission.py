@@ -5,8 +5,8 @@ file). The rules, after the MAVLink mission microservice, PX4 (``mavlink_mission
 and QGroundControl (``PlanManager``):
 
 * A message that wants an answer is sent again while the answer is missing: MISSION_COUNT
-  and MISSION_REQUEST_LIST every :data:`RESEND` (0.5 s), an item (upload) or an item
-  request (download) every :data:`ITEM_RESEND` (the spec's 250 ms item timeout). A
+  and MISSION_REQUEST_LIST every :data:`RESEND`, an item (upload) or an item request
+  (download) every :data:`ITEM_RESEND` (both the spec's 250 ms item timeout). A
   vehicle answers a repeated MISSION_COUNT with its request again, a repeated item with
   the request for the next, and a repeated last item with the final MISSION_ACK again
   (PX4), so a lost final ack costs one re-send.
@@ -35,7 +35,8 @@ from coopsearch_dialect import mavlink
 
 from .base import Transaction
 
-RESEND = 0.5  # s: MISSION_COUNT / MISSION_REQUEST_LIST unanswered
+RESEND = 0.25  # s: MISSION_COUNT / MISSION_REQUEST_LIST unanswered (at 0.5 s the first
+# round trip had 10 tries in GIVE_UP: at 30 % loss each way one download in 800 failed)
 ITEM_RESEND = 0.25  # s: an item (upload) or item request (download) unanswered
 GIVE_UP = 5.0  # s without an answer from the vehicle
 HANDSHAKE_TIMEOUT = 1.5  # s: MISSION_CLEAR_ALL, MISSION_SET_CURRENT (the spec's default) ...

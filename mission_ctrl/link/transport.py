@@ -164,6 +164,8 @@ class Transport:
         self.routes: dict[int, tuple[Endpoint, tuple[str, int]]] = {}
         self.route_heard: dict[int, float] = {}  # clock of the last frame accepted per system
         self.counters = LinkCounters()
+        # frames of the watching ground station this side consumes itself (not passed down)
+        self.down_filter: Callable[[Any], bool] | None = None
 
     def close(self) -> None:
         for ep in self.endpoints + ([self.forward] if self.forward else []):
@@ -250,8 +252,9 @@ class Transport:
                 self.counters.bad_data += 1
             return False
         if ep is self.forward:  # from the watching ground station
-            self.counters.forwarded_down += 1
-            self._forward_down(m)
+            if self.down_filter is None or not self.down_filter(m):
+                self.counters.forwarded_down += 1
+                self._forward_down(m)
             return False
         if not self._route_holds(m.get_srcSystem(), ep, addr, now):
             self.counters.spoofed += 1

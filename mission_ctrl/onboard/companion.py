@@ -41,6 +41,7 @@ from .mesh import MeshLink
 from .news import NewsError, OwnPlanner, from_frames, to_frames
 
 RESEND_S = 1.0  # a lockstep planner repeats its news until the mesh closes the step
+REPORT_RESEND_S = 0.3  # its vehicle's scans go up to the ground until the ground acks them
 HEARTBEAT_S = 1.0  # on the mesh, and the planner's status to the ground
 
 
@@ -100,7 +101,10 @@ class Onboard:
         self.stopped: tuple[int, str] | None = None  # (step, why) it stopped deciding
         self._beat = 0.0
         self._centres: dict[int, tuple[float, float]] = {}
-        self.link.listeners.append(self._heartbeat)
+        self.link.listeners.append(self._on_vehicle_frame)
+        self.unreported: dict[tuple[int, int], tuple[bytes, float]] = {}  # scans the ground
+        # has not acknowledged: (session, seq) -> (frame, last sent)
+        self.link.transport.down_filter = self._ground_ack
 
     @property
     def vehicle_port(self) -> int:
@@ -136,7 +140,32 @@ class Onboard:
         for scan in self.link.take_scans():
             if scan.system == self.cfg.sysid and scan.step not in self.scans:
                 self.scans[scan.step] = scan
+        if self.unreported:
+            self._report_scans()
         self._heartbeat()
+
+    def _on_vehicle_frame(self, m) -> None:
+        if m.get_type() == "COOPSEARCH_SCAN" and self.link.transport.forward is not None:
+            key = (m.session, m.seq)
+            if key not in self.unreported:
+                self.unreported[key] = (bytes(m.get_msgbuf()), time.monotonic())
+        self._heartbeat()
+
+    def _ground_ack(self, m) -> bool:
+        """A scan acknowledgement from the ground: the scan reached it; the vehicle's sensor
+        was answered already (by this planner)."""
+        if m.get_type() != "COOPSEARCH_SCAN_ACK":
+            return False
+        self.unreported.pop((m.session, m.seq), None)
+        return True
+
+    def _report_scans(self) -> None:
+        """Scans the ground has not acknowledged go up again (a forwarded frame may be lost)."""
+        now = time.monotonic()
+        for key, (frame, sent) in list(self.unreported.items()):
+            if now - sent >= REPORT_RESEND_S:
+                self.link.transport.send_up(frame)
+                self.unreported[key] = (frame, now)
 
     def _heartbeat(self, _msg: object = None) -> None:
         """On the mesh and to the ground, once a second (also while the vehicle is being
