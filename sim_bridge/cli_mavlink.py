@@ -38,7 +38,7 @@ def add_mavlink_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--planners", choices=("ground", "onboard"), default="ground",
                    help="ground: one ground process plans for every vehicle (the default); "
                    "onboard: a companion process per vehicle plans for it alone, over a "
-                   "simulated mesh, and the ground only watches (lockstep, built-in vehicles)")
+                   "simulated mesh, and the ground only watches")
 
 
 def check_transport(args: argparse.Namespace) -> None:
@@ -54,11 +54,9 @@ def check_transport(args: argparse.Namespace) -> None:
     elif args.connect and (args.loss or args.latency_ms):
         raise CliError("--loss and --latency-ms act on the built-in vehicles, "
                        "not on external ones (--connect)")
-    if args.planners == "onboard" and (args.transport == "direct" or args.speedup
-                                       or args.connect or args.gcs):
-        raise CliError("--planners onboard: with --transport mavlink, in lockstep, with the "
-                       "built-in vehicles (run `coopsearch onboard` yourself next to other "
-                       "autopilots)")
+    if args.planners == "onboard" and (args.transport == "direct" or args.gcs):
+        raise CliError("--planners onboard: with --transport mavlink (and no --gcs: the "
+                       "ground only watches; each companion can report to a station itself)")
 
 
 def loop_options(args: argparse.Namespace):

@@ -1,6 +1,7 @@
-"""The mesh radio between onboard planners, played in lockstep with the world.
+"""The mesh radio between onboard planners, played in lockstep with the world or free.
 
-Every planner sends its news of a step to this one UDP port as one datagram. The mesh
+Every planner sends its news of a step to this one UDP port as one datagram. In
+lockstep the mesh
 waits until it has the step's news of every planner still in the search (a planner whose
 vehicle was terminated is out after its last news; one silent for longer than the grace
 is gone), then plays the radio of the networked model from the cells the news reports:
@@ -8,6 +9,12 @@ each datagram reaches the live planners within ``comm_range`` of its sender unle
 loss draw says otherwise (the same seeded draws as the direct run), ``comm_delay`` steps
 later. It relays nothing itself. Then it tells every planner the step is closed
 (COOPSEARCH_MESH_TICK), repeated until the next one.
+
+Free-running (``lockstep=False``) there is no common step: each datagram is played the
+moment it arrives, from the cell its news reports and the cells the receivers last
+reported, with the loss draws of (sender, receiver, the sender's step), and delivered
+``comm_delay`` step periods later in wall time (the period: the median of the team's
+recent intervals between news); no ticks.
 
 What is not a team member's well-formed news is dropped and counted; without a signing
 key the first address a system is heard from holds its identity, with one only signed
@@ -26,6 +33,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from coopsearch_dialect import mavlink
+from mission_ctrl.control.networked import StepPeriod
 from mission_ctrl.link.liveness import SILENCE_GRACE
 from mission_ctrl.link.signing import SignedParser, new_signing_state, sign_outgoing, stamp
 from mission_ctrl.onboard.mesh import MeshCounters
@@ -54,12 +62,17 @@ class SimMesh:
     """The lockstep mesh of a team (system ids ``sysids``) on ``grid`` (its own thread)."""
 
     def __init__(self, comm: CommConfig, seed: int, sysids: Sequence[int], grid: Grid,
-                 T_f: int, signing_key: bytes | None = None, grace: float = SILENCE_GRACE) -> None:
+                 T_f: int, signing_key: bytes | None = None, grace: float = SILENCE_GRACE,
+                 lockstep: bool = True) -> None:
         self.comm, self.grid, self.T_f, self.grace = comm, grid, T_f, grace
+        self.lockstep = lockstep
         self.sysids = list(sysids)
         self.index = {s: i for i, s in enumerate(self.sysids)}
         N = len(self.sysids)
-        self.radio = Radio(comm, seed, [0], N, grid.Lx)
+        self.radio = Radio(comm, seed, [0], N, grid.Lx, keep=not lockstep)
+        self.cells = np.zeros((1, N), np.int64)  # where each planner last said it was
+        self.period = StepPeriod(N, time.monotonic())
+        self.due: list[tuple[float, int, bytes]] = []  # free: (when, receiver, datagram)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.setblocking(False)
@@ -96,9 +109,10 @@ class SimMesh:
         self.sock.close()
 
     def counts(self, step: int) -> tuple[int, int] | None:
-        """Messages sent and delivered at ``step``, once the mesh closed it (None before)."""
+        """Messages sent and delivered at ``step``, once the mesh closed it (None before;
+        free-running: what went over it so far)."""
         with self.lock:
-            if self.state.closed < step:
+            if self.lockstep and self.state.closed < step:
                 return None
             return self.state.sent_at.get(step, 0), self.state.delivered_at.get(step, 0)
 
@@ -142,11 +156,14 @@ class SimMesh:
             c.malformed += 1
             return
         step = self.news.setdefault(n.step, {})
-        if n.step <= self.state.closed or i in step:
+        if n.step <= self.state.closed or (i in step and not (n.terminated and not step[i][2])):
             c.duplicates += 1  # a repeat (the planner resends until the step closes)
             return
         c.received += 1
+        first = i not in step
         step[i] = (data, n.cell, n.terminated)
+        if not self.lockstep:
+            self._play(i, n.step, n.cell, n.terminated, data, now, first)
 
     # -- closing a step ----------------------------------------------------------------------
     def _awaited(self, k: int, now: float) -> list[int]:
@@ -186,6 +203,39 @@ class SimMesh:
             self.state.closed = k
         self._tick()
 
+    def _play(self, i: int, k: int, cell: int, terminated: bool, data: bytes, now: float,
+              first: bool) -> None:
+        """Free-running: one datagram through the radio, at once."""
+        N = len(self.sysids)
+        self.cells[0, i] = cell
+        if first:
+            self.period.scanned(i, now)
+        if terminated:
+            self.out.add(i)
+        sender = (np.arange(N) == i)[None]
+        receivers = np.ones((1, N), bool)
+        receivers[0, list(self.out | set(self.state.gone))] = False
+        delivered = self.radio.deliveries(k, self.cells, sender, receivers)[0, i]
+        when = now + self.comm.comm_delay * self.period.seconds
+        for r in np.flatnonzero(delivered):
+            self.due.append((when, int(r), data))
+        with self.lock:
+            if first:
+                self.state.sent_at[k] = self.state.sent_at.get(k, 0) + 1
+                self.state.delivered_at[k] = self.state.delivered_at.get(k, 0) + int(delivered.sum())
+
+    def _deliver_due(self, now: float) -> None:
+        keep = []
+        for when, r, data in self.due:
+            if when > now:
+                keep.append((when, r, data))
+            elif r in self.addr:
+                try:
+                    self.sock.sendto(data, self.addr[r])
+                except OSError:
+                    self.state.counters.send_errors += 1
+        self.due = keep
+
     def _tick(self) -> None:
         stamp(self.encoder)
         data = mavlink.MAVLink_coopsearch_mesh_tick_message(self.state.closed).pack(self.encoder)
@@ -208,6 +258,9 @@ class SimMesh:
                 except (BlockingIOError, InterruptedError, OSError):
                     break
                 self._take(data, addr, now)
+            if not self.lockstep:
+                self._deliver_due(now)
+                continue
             k = self.state.closed + 1
             if k <= self.T_f and not self._awaited(k, now):
                 self._close(k)

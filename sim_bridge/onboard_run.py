@@ -33,7 +33,7 @@ from .networked import NET_METRICS
 from .output import RUN_COLUMNS, RunWriter, plot_map, write_flown_paths
 from .radio import comm_of, split_variant
 from .scenario import Scenario
-from .vehicles import BuiltInVehicles, Lockstep
+from .vehicles import BuiltInVehicles, ExternalVehicles
 from .world import SimWorld
 
 START_TIMEOUT = 60.0  # s for a companion to open its autopilot link
@@ -120,14 +120,33 @@ class Companions:
 
 
 def companion_args(s: Scenario, out: Path, strategy: str, seed: int, sysids: list[int],
-                   mesh_port: int, report_port: int, key_file: str | None) -> list[list[str]]:
+                   mesh_port: int, report_port: int, key_file: str | None,
+                   lockstep: bool) -> list[list[str]]:
     team = ",".join(map(str, sysids))
     base = ["--scenario", str(out / "config.toml"), "--strategy", strategy, "--seed", str(seed),
             "--team", team, "--mesh", f"udpout:127.0.0.1:{mesh_port}",
-            "--report", f"udpout:127.0.0.1:{report_port}", "--lockstep"]
+            "--report", f"udpout:127.0.0.1:{report_port}", *(["--lockstep"] if lockstep else [])]
     if key_file:
         base += ["--signing-key", key_file]
     return [["--connect", "udpin:127.0.0.1:0", "--sysid", str(x), *base] for x in sysids]
+
+
+def _vehicles(s: Scenario, sim: SimWorld, seed: int, opts: Any, writer: RunWriter) -> Any:
+    """External autopilots (``opts.connect``) with the world attached, or built-in ones."""
+    try:
+        if opts.connect:
+            return ExternalVehicles(opts.connect, s, sim, opts)
+        return BuiltInVehicles(s, sim, seed, opts, opts.clock())
+    except LinkError:
+        writer.close()
+        raise
+
+
+def _watching_link(sysids: list[int], key: bytes | None) -> GroundLink:
+    link = GroundLink(["udpin:127.0.0.1:0"], team=sysids, signing_key=key)
+    # every vehicle's telemetry comes in bursts while the world flies fast: room for it
+    link.transport.endpoints[0].sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+    return link
 
 
 def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: Any,
@@ -135,22 +154,20 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
                 log: Callable[[str], None] | None = None) -> dict:
     """Fly one mission with a companion planner per vehicle; write ``out``."""
     s = scenario.for_run(strategy, seed)
-    q = s.search
-    sim = SimWorld(s, seed)
-    comm = comm_of(s.comm, strategy)
+    if opts.connect:  # one vehicle per external autopilot
+        s = s.with_values(N=len(opts.connect))
+    q, sim, comm = s.search, SimWorld(s, seed), comm_of(s.comm, strategy)
     writer = RunWriter(out, s, columns=RUN_COLUMNS + (() if comm.perfect else NET_METRICS))
-    source = BuiltInVehicles(s, sim, seed, opts, Lockstep())
-    grid = q.grid()
-    params = q.strategy_params(split_variant(strategy)[0])
-    session = SearchSession(grid, params, sim.threat[0], q.N, q.p0, q.confirm)
-    mesh = SimMesh(comm, seed, source.sysids, grid, q.T_f, opts.signing_key).start()
-    link = GroundLink(["udpin:127.0.0.1:0"], team=source.sysids, signing_key=opts.signing_key)
-    # five vehicles' telemetry in bursts while the world flies fast: room for them
-    link.transport.endpoints[0].sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+    source = _vehicles(s, sim, seed, opts, writer)
+    session = SearchSession(q.grid(), q.strategy_params(split_variant(strategy)[0]),
+                            sim.threat[0], q.N, q.p0, q.confirm)
+    mesh = SimMesh(comm, seed, source.sysids, session.grid, q.T_f, opts.signing_key,
+                   lockstep=source.strict).start()
+    link = _watching_link(source.sysids, opts.signing_key)
     companions = Companions(out)
     watcher = Watcher(link, session, source.sysids, q.T_f,
                       ControlConfig(step_timeout=opts.step_timeout),
-                      closed=lambda k: mesh.counts(k) is not None)
+                      closed=lambda k: mesh.counts(k) is not None, last_word=source.strict)
 
     def on_step(t: int, ses: SearchSession, rep: StepReport, local_u: float) -> None:
         m = ses.metrics(sim.is_target)
@@ -167,7 +184,7 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
         key = companions.key_file(opts.signing_key) if opts.signing_key else None
         ports = companions.start(companion_args(s, out, strategy, seed, source.sysids,
                                                 mesh.port, link.transport.endpoints[0].local_port,
-                                                key))
+                                                key, source.strict))
         source.start(ports)
         if log:
             log(f"{q.N} onboard planners started")
@@ -191,7 +208,7 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
 
 
 def _finish(s: Scenario, strategy: str, seed: int, sim: SimWorld, ses: SearchSession,
-            watcher: Watcher, mesh: SimMesh, writer: RunWriter, source: BuiltInVehicles,
+            watcher: Watcher, mesh: SimMesh, writer: RunWriter, source: Any,
             elapsed: float, error: str | None, codes: list[int | None]) -> dict:
     world, N = sim.worlds[0], s.search.N
     alive = ses.alive[0]
@@ -203,7 +220,7 @@ def _finish(s: Scenario, strategy: str, seed: int, sim: SimWorld, ses: SearchSes
              for i, x in enumerate(start_states(s.search.grid(), N))]
     c = mesh.state.counters
     summary = writer.summary({
-        "transport": "mavlink", "planners": "onboard", "clock": "lockstep",
+        "transport": "mavlink", "planners": "onboard", "clock": source.clock_name,
         "strategy": strategy, "seed": seed, "steps": s.search.T_f, "elapsed_s": elapsed,
         "error": error, "world": source.summary()["world"],
         "mesh": {"received": c.received, "bad_data": c.bad_data, "duplicates": c.duplicates,

@@ -182,6 +182,46 @@ def test_onboard_bad_input_is_one_line_and_exit_2(args, words):
 
 def test_planners_onboard_refuses_what_it_cannot_do(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
-                        "--planners", "onboard", "--speedup", "10", "--out", str(tmp_path / "x")],
-                       capture_output=True, text=True, timeout=60)
+                        "--planners", "onboard", "--gcs", "udpout:127.0.0.1:9", "--out",
+                        str(tmp_path / "x")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--planners onboard" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--planners", "onboard",
+                        "--out", str(tmp_path / "y")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--planners onboard: with --transport mavlink" in r.stderr
+
+
+def test_free_running_onboard_planners_decide_on_arrival_and_search_to_the_end(tmp_path):
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=20", "M=0", "comm_range=6", "comm_loss=0.2"])
+    summary, got = fly(tmp_path, "free", s, 2, lockstep=False, speedup=20)
+    assert summary["error"] is None and summary["clock"] == "free-running x20"
+    assert [int(r[0]) for r in got[1:]] == list(range(21))
+    assert got[0][-1] == "messages_delivered" and sum(int(r[-1]) for r in got[1:]) > 0
+    assert [int(r[-2]) for r in got[1:]] == [0] + [5] * 20  # every vehicle's news, each step
+    assert all(v["alive"] and v["planner"] == "searched to the end" and v["planner_exit"] == 0
+               for v in summary["vehicles"])
+    assert float(got[-1][4]) < 0.99
+
+
+def test_onboard_planners_fly_external_autopilots(tmp_path):
+    """Three fake-autopilot processes as external vehicles (as SITL would be): the bridge
+    makes their scans, one companion process flies each."""
+    from test_closed_loop import _consecutive_free_ports
+
+    base = _consecutive_free_ports(3)
+    proc = subprocess.Popen(
+        ["fake-autopilot", "--sysid", "11", "--autopilot", "px4", "--count", "3",
+         "--connect", f"udpout:127.0.0.1:{base}", "--speedup", "20", "--quiet",
+         "--home", "47.397742,8.545594,488"],
+        start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        s = sc.apply_sets(sc.preset("paper"), ["T_f=15", "M=0", "comm_range=6"])
+        summary, got = fly(tmp_path, "ext", s, 0, step_timeout=20.0,
+                           connect=tuple(f"udpin:127.0.0.1:{base + i}" for i in range(3)))
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(10)
+    assert summary["error"] is None and summary["clock"] == "external"
+    assert [v["sysid"] for v in summary["vehicles"]] == [11, 12, 13]
+    assert [int(r[0]) for r in got[1:]] == list(range(16))
+    assert all(v["planner"] == "searched to the end" for v in summary["vehicles"])
+    assert not procs_with(str(tmp_path / "ext"))

@@ -41,8 +41,9 @@ class Watcher:
 
     def __init__(self, link: GroundLink, session: SearchSession, sysids: Sequence[int],
                  T_f: int, cfg: ControlConfig | None = None,
-                 closed: Callable[[int], bool] = lambda k: True) -> None:
+                 closed: Callable[[int], bool] = lambda k: True, last_word: bool = True) -> None:
         self.link, self.session, self.sysids, self.T_f = link, session, list(sysids), T_f
+        self.last_word = last_word  # survivors report a scan after the last step (lockstep)
         self.cfg = cfg or ControlConfig()
         self.closed = closed  # whether the mesh closed a step (its counts are known)
         self.liveness = LivenessPolicy(link.liveness.heartbeat_timeout, self.cfg.step_timeout,
@@ -113,6 +114,16 @@ class Watcher:
                 return
             self.link.pump(0.005)
 
+    def _terminated(self) -> list[int]:
+        self.link.pump(0.05)
+        out = []
+        for i in np.flatnonzero(self.session.alive[0]):
+            loss = self.link.vehicles[self.sysids[i]].loss
+            if loss is not None and not self.liveness.recovers(loss):
+                self.losses[i] = loss
+                out.append(int(i))
+        return out
+
     def _apply(self, step: int) -> None:
         ses, Lx = self.session, self.session.grid.Lx
         for i in np.flatnonzero(ses.alive[0]):
@@ -135,7 +146,10 @@ class Watcher:
         for t in range(1, self.T_f + 1):
             self._wait_scans(t)  # the scans of step t (their fate at t - 1 was waited for)
             self._apply(t)
-            lost = self._wait_scans(t + 1)  # deaths of step t: no scan of step t + 1
+            if t < self.T_f or self.last_word:
+                lost = self._wait_scans(t + 1)  # deaths of step t: no scan of step t + 1
+            else:  # free-running, nothing follows the last scan: those who said they died
+                lost = self._terminated()
             mask = np.zeros((1, ses.N), dtype=bool)
             mask[0, lost] = True
             ses.report_loss(mask)

@@ -263,6 +263,7 @@ class Onboard:
 
     def _stop(self, step: int, why: str) -> None:
         self.stopped = (step, why)
+        self._status(mavlink.COOPSEARCH_PLANNER_STATE_VEHICLE_LOST)
         self.say(f"vehicle {self.cfg.sysid}: lost at step {step} ({why}); deciding no more")
 
     def _run_lockstep(self) -> None:
