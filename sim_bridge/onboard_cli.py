@@ -102,4 +102,8 @@ def cmd_onboard(args: argparse.Namespace) -> int:
         return_team(planner.link, [args.sysid], timeout=5.0)
         return 130
     finally:
+        c = planner.mesh.counters
+        say(f"mesh: {c.received} received, dropped {c.bad_data} unparsable, {c.duplicates} "
+            f"repeated, {c.malformed} malformed, {c.unknown_system} from strangers, "
+            f"{c.unsigned + c.bad_signature + c.replayed} refused by the key")
         planner.close()

@@ -75,17 +75,21 @@ def test_five_companion_processes_in_lockstep_equal_the_direct_run(tmp_path):
     assert not procs_with(str(tmp_path / "onboard")), "a companion outlived the run"
 
 
-@pytest.mark.parametrize("sets, loss", [
-    (["comm_range=4", "comm_delay=1", "comm_relay=true"], 0.0),
-    ([], 0.0),
-    (["comm_range=3", "comm_loss=0.3"], 0.2),
-], ids=["relay-and-delay", "perfect-radio", "link-loss"])
-def test_onboard_lockstep_equals_direct_with_relay_a_perfect_radio_and_lossy_links(
-        tmp_path, sets, loss):
+@pytest.mark.parametrize("sets, opts", [
+    (["comm_range=4", "comm_delay=1", "comm_relay=true"], {}),
+    ([], {}),
+    (["comm_range=3", "comm_loss=0.3"], {"loss": 0.2}),
+    (["comm_range=3", "comm_loss=0.3"], {"signing_key": bytes(range(32))}),
+], ids=["relay-and-delay", "perfect-radio", "link-loss", "signed"])
+def test_onboard_lockstep_equals_direct_with_relay_a_perfect_radio_lossy_links_and_signing(
+        tmp_path, sets, opts):
     s = sc.apply_sets(sc.preset("paper"), ["T_f=30", "pkill=0.4", *sets])
-    summary, got = fly(tmp_path, "onboard", s, 3, loss=loss)
+    summary, got = fly(tmp_path, "onboard", s, 3, **opts)
     assert summary["error"] is None
     assert got == direct(tmp_path, s, 3)
+    if "signing_key" in opts:
+        assert summary["mesh"]["unsigned"] == summary["mesh"]["bad_signature"] == 0
+        assert summary["mesh"]["received"] > 0
 
 
 def _kill_when(t_kill: int, sysid: int, marker: str):
