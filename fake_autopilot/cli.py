@@ -18,6 +18,7 @@ import sys
 import threading
 from typing import Sequence
 
+from .config import check_params
 from .flavours import flavour_names
 from .link import FaultConfig, load_signing_key, parse_endpoint
 from .models import model_names
@@ -110,6 +111,16 @@ def _mission_fault(text: str) -> str:
     return text
 
 
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"must be NAME=VALUE, got {text!r}")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: not a number: {value!r}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="fake-autopilot", description="Lightweight simulated MAVLink autopilot(s) (PX4 or ArduPilot flavour).")
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the first vehicle (default 1)")
@@ -128,6 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--arm-settle", type=_nonneg, default=None,
                    help="seconds of simulated time before arming is allowed (default: ardupilot 5, px4 0)")
     p.add_argument("--sensor-component", type=int, default=191, help="component id of the search sensor (default 191)")
+    p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="initial value of a parameter of the chosen flavour, e.g. FS_GCS_TIMEOUT=20 (repeatable)")
     f = p.add_argument_group("fault injection (per vehicle)")
     f.add_argument("--loss", type=_prob, default=0.0, help="packet loss probability, both directions")
     f.add_argument("--loss-out", type=_prob, default=None, help="loss of vehicle->ground datagrams (overrides --loss)")
@@ -174,6 +187,11 @@ def configs_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser)
     loss_out = args.loss if args.loss_out is None else args.loss_out
     loss_in = args.loss if args.loss_in is None else args.loss_in
     faults = MissionFaults.parse(args.mission_fault)
+    params = dict(args.param)
+    try:
+        check_params(args.autopilot, args.vehicle, params)
+    except ValueError as e:
+        parser.error(f"--param: {e}")
     from .kinematics import Geo
     configs = []
     for i in range(args.count):
@@ -188,7 +206,7 @@ def configs_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser)
                                jitter_ms=args.jitter_ms, duplicate=args.duplicate, reorder=args.reorder,
                                outages=tuple(args.outage),
                                seed=None if args.seed is None else args.seed + i),
-            mission_faults=faults.copy()))
+            mission_faults=faults.copy(), params=dict(params)))
     return configs
 
 

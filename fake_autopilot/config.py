@@ -16,6 +16,7 @@ from . import models
 from .link import FaultConfig
 from .services import AUTOPILOT_COMPONENT
 from .services.mission import MissionFaults
+from .services.param import SYSID_PARAMS
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # the PX4 SITL default home
 
@@ -42,6 +43,11 @@ class VehicleConfig:
     # in wall time; 0: no limit. A lockstep clock that runs at tens of times real time
     # would otherwise beat tens of times a second. Beats on events are never held back.
     heartbeat_min_wall_s: float = 0.0
+    params: dict[str, float] = field(default_factory=dict)  # initial parameter values by name
+    # the GCS failsafe counts the controller's silence in wall time as well as in simulated
+    # time (a controller beats once per wall second, whatever the simulated clock's pace);
+    # False: simulated time only, for a world whose controller beats in simulated time
+    failsafe_wall_clock: bool = True
 
     def validate(self) -> None:
         if not 1 <= self.sysid <= 255:
@@ -65,3 +71,25 @@ class VehicleConfig:
             raise ValueError("heartbeat_min_wall_s must be in [0, 1]")
         self.faults.validate()
         self.mission_faults.validate()
+        check_params(self.autopilot, self.vehicle, self.params)
+
+
+def check_params(autopilot: str, vehicle: str, params: dict[str, float]) -> None:
+    """Refuse (ValueError) initial values the flavour's parameter table does not take:
+    unknown names, the system id's mirrors, non-numbers, values out of range and
+    fractions for integer parameters."""
+    defs = {d.name: d for d in fl.get_flavour(autopilot).params(vehicle)}
+    for name, value in params.items():
+        d = defs.get(name)
+        if d is None:
+            raise ValueError(f"unknown parameter {name!r} ({autopilot} {vehicle})")
+        if name in SYSID_PARAMS:
+            raise ValueError(f"parameter {name} is the system id: set that instead")
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"parameter {name}: not a number: {value!r}") from None
+        if not (math.isfinite(v) and d.min <= v <= d.max):
+            raise ValueError(f"parameter {name} must be in [{d.min:g}, {d.max:g}], got {value!r}")
+        if d.type in fl.INT_TYPES and v != int(v):
+            raise ValueError(f"parameter {name} takes an integer, got {value!r}")

@@ -27,6 +27,7 @@ from .link import Link
 from .navigation import Navigator
 from .services import AUTOPILOT_COMPONENT, Service
 from .services.command import CommandService
+from .services.failsafe import FailsafeService
 from .services.ftp import FtpService
 from .services.heartbeat import HeartbeatService
 from .services.mission import MissionService
@@ -77,10 +78,11 @@ class Vehicle:
         self.mission = MissionService(self)
         self.commands = CommandService(self)
         self.ftp = FtpService(self)
+        self.failsafe = FailsafeService(self)
         self.sensor = SensorComponent(self, config.sensor_component, config.scan_retry_s,
                                       config.scan_retry_max_s)
         self.services: list[Service] = [self.heartbeat, self.telemetry, self.mission, self.params,
-                                        self.commands, self.ftp, self.sensor]
+                                        self.commands, self.ftp, self.sensor, self.failsafe]
         # only services that do periodic work are called every tick
         self._tickers = [s for s in self.services if type(s).tick is not Service.tick]
         self._wall_tickers = [s for s in self.services if type(s).wall_tick is not Service.wall_tick]
@@ -89,6 +91,8 @@ class Vehicle:
             for name, fn in s.handlers().items():
                 self._routes.setdefault(name, []).append((s.component, fn))
         self.params.listeners.append(self._on_param)
+        for name, value in config.params.items():  # initial values act as a PARAM_SET would
+            self._on_param(name, float(value))
         self._apply_params()
         self.navigator.on_mode(None, self.mode)
         self.boot_wall = time.monotonic()

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 from coopsearch_dialect import mavlink as mav
 
-from .base import _I8, _I16, _I32, AUTO, GUIDED, HOLD, LAND, RTL, STRAIGHT, TAKEOFF, Flavour, ModeDef, ParamDef, \
-    Role, _version, register_flavour
+from .base import _I8, _I16, _I32, AUTO, GUIDED, HOLD, LAND, RTL, STRAIGHT, TAKEOFF, Flavour, LinkLossFailsafe, \
+    ModeDef, ParamDef, Role, _version, register_flavour
 
 # ArduPilot stream groups (MAV_DATA_STREAM ids and SRn_ parameter names) -> message ids
 ARDUPILOT_STREAM_GROUPS: dict[str, tuple[int, tuple[int, ...]]] = {
@@ -44,6 +44,14 @@ ARDUPLANE_MODES = [
 # ArduCopter and ArduPlane, by vehicle model
 ARDUPILOT_MODES = {"copter": ARDUCOPTER_MODES, "plane": ARDUPLANE_MODES}
 ARDUPILOT_INITIAL_MODES = {"copter": "STABILIZE", "plane": "MANUAL"}
+# ArduCopter's GCS failsafe (events.cpp failsafe_gcs_on_event): heartbeats from SYSID_MYGCS
+# keep it away; FS_GCS_ENABLE 1 RTL, 5 LAND, any other non-zero value RTL (SmartRTL and
+# DO_LAND_START are not simulated, and RTL is ArduCopter's own fallback)
+ARDUPILOT_LINK_LOSS = LinkLossFailsafe(
+    action_param="FS_GCS_ENABLE", timeout_param="FS_GCS_TIMEOUT", actions={1: "RTL", 5: "LAND"},
+    fallback="RTL", text="GCS Failsafe", severity=mav.MAV_SEVERITY_WARNING,
+    cleared_text="GCS Failsafe Cleared", cleared_severity=mav.MAV_SEVERITY_WARNING,
+    gcs_sysid_param="SYSID_MYGCS")
 
 
 # parameters that only ArduCopter or only ArduPlane has, by vehicle model
@@ -84,6 +92,7 @@ class ArduPilot(Flavour):
         self.flight_sw_version = _version(4, 5, 7)
         self.unarmable = {"copter": (AUTO, RTL, LAND), "plane": (RTL,)}
         self.reposition_needs_mode_flag = True
+        self.link_loss = ARDUPILOT_LINK_LOSS
         self.default_streams_hz = {}
         self.roles = {
             "disarm_delay": Role("DISARM_DELAY"), "wp_speed": Role("WPNAV_SPEED", 0.01),
@@ -116,6 +125,8 @@ class ArduPilot(Flavour):
             ParamDef("ARMING_CHECK", 1, _I32, 0, 2**20),
             ParamDef("FENCE_ENABLE", 0, _I8, 0, 1),
             ParamDef("BATT_CAPACITY", 5000, _I32, 0, 10**6),
+            ParamDef("FS_GCS_ENABLE", 1, _I8, 0, 7),  # ArduCopter ships 0 (README)
+            ParamDef("FS_GCS_TIMEOUT", 10.0, min=2, max=120),  # s; ArduCopter ships 5
         ]
         return common + sr + ARDUPILOT_AIRFRAME_PARAMS[kind]
 

@@ -57,6 +57,34 @@ INT_TYPES = {
 
 _I8, _I16, _I32 = mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_INT32
 
+
+@dataclass(frozen=True)
+class LinkLossFailsafe:
+    """A flavour's GCS (data link loss) failsafe: which heartbeats keep it away, the
+    parameters that choose its action and timeout, and what it says when it acts.
+
+    ``actions`` maps a value of ``action_param`` to the name of the mode to switch to;
+    0 disables the failsafe and any other value means ``fallback`` (as ArduCopter treats
+    an unknown FS_GCS_ENABLE). It acts only in the mode behaviours ``watched``.
+    """
+
+    action_param: str
+    timeout_param: str  # seconds of silence
+    actions: dict[int, str]
+    fallback: str
+    text: str
+    severity: int
+    cleared_text: str
+    cleared_severity: int
+    gcs_sysid_param: str | None = None  # heartbeats from this system id count; None: any MAV_TYPE_GCS
+    watched: tuple[str, ...] = (GUIDED,)
+
+    def mode_name(self, value: float) -> str | None:
+        """The mode an action parameter of ``value`` switches to; None: disabled."""
+        v = int(value)
+        return None if v == 0 else self.actions.get(v, self.fallback)
+
+
 def _version(major: int, minor: int, patch: int) -> int:
     return (major << 24) | (minor << 16) | (patch << 8) | mav.FIRMWARE_VERSION_TYPE_OFFICIAL
 
@@ -117,6 +145,7 @@ class Flavour:
     mission_capacity: int = 500
     fence_capacity: int = 100
     rally_capacity: int = 20
+    link_loss: LinkLossFailsafe | None = None  # the GCS failsafe; None: the flavour has none
 
     # -- modes ---------------------------------------------------------------------------
     def modes(self, kind: str) -> list[ModeDef]:

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 from coopsearch_dialect import mavlink as mav
 
-from .base import _I32, AUTO, GUIDED, HOLD, LAND, RTL, STRAIGHT, TAKEOFF, Flavour, ModeDef, ParamDef, Role, \
-    _version, register_flavour
+from .base import _I32, AUTO, GUIDED, HOLD, LAND, RTL, STRAIGHT, TAKEOFF, Flavour, LinkLossFailsafe, ModeDef, \
+    ParamDef, Role, _version, register_flavour
 
 
 def _px4_mode(main: int, sub: int = 0) -> int:
@@ -22,6 +22,14 @@ PX4_AIRFRAME_PARAMS: dict[str, dict[str, float]] = {
 }
 PX4_MAIN = {"MANUAL": 1, "ALTCTL": 2, "POSCTL": 3, "AUTO": 4, "ACRO": 5, "OFFBOARD": 6, "STABILIZED": 7}
 PX4_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
+# PX4's data link loss failsafe: any MAV_TYPE_GCS heartbeat keeps it away; NAV_DLL_ACT 1 hold
+# (AUTO.LOITER where the vehicle is), 2 return, 3 land; 5 (terminate) and 6 (disarm) are not
+# simulated and return instead
+PX4_LINK_LOSS = LinkLossFailsafe(
+    action_param="NAV_DLL_ACT", timeout_param="COM_DL_LOS_T",
+    actions={1: "AUTO.LOITER", 2: "AUTO.RTL", 3: "AUTO.LAND"}, fallback="AUTO.RTL",
+    text="Failsafe activated: no datalink", severity=mav.MAV_SEVERITY_CRITICAL,
+    cleared_text="Data link regained", cleared_severity=mav.MAV_SEVERITY_INFO)
 
 
 @register_flavour("px4")
@@ -36,6 +44,7 @@ class Px4(Flavour):
         self.flight_sw_version = _version(1, 15, 4)
         self.unarmable = {"copter": (RTL, LAND), "plane": (RTL, LAND)}
         self.takeoff_alt_amsl = self.takeoff_mode = self.hold_after_takeoff = True
+        self.link_loss = PX4_LINK_LOSS
         self.default_streams_hz = {
             mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
             mav.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
@@ -90,7 +99,8 @@ class Px4(Flavour):
             ParamDef("RTL_RETURN_ALT", 30.0, min=0, max=150),
             ParamDef("NAV_ACC_RAD", airframe["NAV_ACC_RAD"], min=0.05, max=200),
             ParamDef("NAV_LOITER_RAD", 80.0, min=25, max=1000),
-            ParamDef("NAV_DLL_ACT", 0, _I32, 0, 6),
+            ParamDef("NAV_DLL_ACT", 2, _I32, 0, 6),  # PX4 ships 0 (README)
+            ParamDef("COM_DL_LOS_T", 10, _I32, 5, 300),  # s
             ParamDef("COM_RC_IN_MODE", 4, _I32, 0, 4),
             ParamDef("SDLOG_MODE", 0, _I32, -1, 4),
             ParamDef("MIS_TKO_LAND_REQ", 0, _I32, 0, 5),

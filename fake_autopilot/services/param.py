@@ -3,7 +3,7 @@
 Values go on the wire in the flavour's encoding (PX4 bytewise, ArduPilot C cast).
 Unknown names, NaN/infinite values and out-of-range values are not stored: the first
 two are dropped and counted, an out-of-range value is answered with the unchanged
-PARAM_VALUE (as the autopilots do) and counted.
+PARAM_VALUE (as the autopilots do) and counted. ``VehicleConfig.params`` sets initial values.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ from coopsearch_dialect import mavlink as mav
 from ..flavours import INT_TYPES, ParamDef
 from . import Service
 
+SYSID_PARAMS = ("MAV_SYS_ID", "SYSID_THISMAV")  # mirror VehicleConfig.sysid, not settable at start
+
 
 class ParamService(Service):
     """Holds the flavour's parameter table and serves the parameter protocol."""
@@ -25,9 +27,11 @@ class ParamService(Service):
         self.defs: list[ParamDef] = vehicle.flavour.params(vehicle.config.vehicle)
         self.index = {d.name: i for i, d in enumerate(self.defs)}
         self.values: dict[str, float] = {d.name: float(d.default) for d in self.defs}
-        for name in ("MAV_SYS_ID", "SYSID_THISMAV"):
+        for name in SYSID_PARAMS:
             if name in self.values:
                 self.values[name] = float(vehicle.config.sysid)
+        for name, value in vehicle.config.params.items():  # checked by VehicleConfig.validate
+            self.values[name] = float(value)
         self.listeners: list[Callable[[str, float], None]] = []
 
     def handlers(self):
