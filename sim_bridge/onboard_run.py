@@ -142,6 +142,14 @@ def _vehicles(s: Scenario, sim: SimWorld, seed: int, opts: Any, writer: RunWrite
         raise
 
 
+def _news_in(mesh: SimMesh, session: SearchSession, k: int) -> bool:
+    """Whether the mesh has step ``k``'s news: closed in lockstep; free-running, once it
+    has heard as many planners at ``k`` as are alive after it (the rows' counts)."""
+    if mesh.lockstep:
+        return mesh.counts(k) is not None
+    return k == 0 or mesh.state.sent_at.get(k, 0) >= int(session.alive.sum())
+
+
 def _watching_link(sysids: list[int], key: bytes | None) -> GroundLink:
     link = GroundLink(["udpin:127.0.0.1:0"], team=sysids, signing_key=key)
     # every vehicle's telemetry comes in bursts while the world flies fast: room for it
@@ -167,7 +175,7 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
     companions = Companions(out)
     watcher = Watcher(link, session, source.sysids, q.T_f,
                       ControlConfig(step_timeout=opts.step_timeout),
-                      closed=lambda k: mesh.counts(k) is not None, last_word=source.strict)
+                      closed=lambda k: _news_in(mesh, session, k), last_word=source.strict)
 
     def on_step(t: int, ses: SearchSession, rep: StepReport, local_u: float) -> None:
         m = ses.metrics(sim.is_target)

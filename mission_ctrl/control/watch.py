@@ -23,6 +23,7 @@ from ..search.session import SearchSession
 from .loop import StepReport
 from .team import ControlConfig
 
+FREE_CLOSE_WAIT = 1.0  # s a free-running watcher waits for the mesh after the planners
 OnWatch = Callable[[int, SearchSession, StepReport, float], None]
 
 
@@ -100,6 +101,7 @@ class Watcher:
         mesh closed it."""
         start = self.link.clock()
         grace = self.liveness.silence_grace
+        ready = None  # when every planner had applied step t
         while True:
             now = self.link.clock()
             waiting = [i for i in np.flatnonzero(self.session.alive[0])
@@ -109,7 +111,11 @@ class Watcher:
                 v = self.planners[i]
                 if v.heard >= 0 and now - v.heard > grace:
                     v.stopped = (max(v.applied, default=0), "its planner fell silent")
-            if (not waiting and self.closed(t)) or \
+            if not waiting and ready is None:
+                ready = now
+            # free-running, the mesh's count may lack a planner that died: do not wait long
+            late = ready is not None and not self.last_word and now - ready > FREE_CLOSE_WAIT
+            if (ready is not None and (self.closed(t) or late)) or \
                     self.liveness.no_progress(start, now, "") is not None:
                 return
             self.link.pump(0.005)
