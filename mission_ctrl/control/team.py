@@ -42,7 +42,8 @@ class ControlConfig:
     stream_scale: float = 1.0  # telemetry rates times this (rates are in the vehicle's time)
     slow_search_telemetry: bool = True  # positions at 1 Hz once the search runs
     command_timeout: float = 0.3  # s before a command without ack is sent again
-    command_retries: int = 20
+    command_retries: int = 40  # at 50% loss each way a round trip fails 3 times in 4:
+    # 21 tries left one setup command in 400 unanswered, 41 one in 100,000
 
 
 class ArmTx(CommandTx):
