@@ -30,7 +30,9 @@ def regenerate() -> Path:
         if not mavgen.mavgen(opts, [str(tmpdir / "coopsearch.xml")]):
             raise SystemExit("mavgen failed")
         target = HERE / "coopsearch.py"
-        shutil.copy(out.with_suffix(".py"), target)
+        text = out.with_suffix(".py").read_text()
+        # pytest rewrites the asserts of an installed plugin's package: not of this module
+        target.write_text(text.replace("DO NOT EDIT\n", "DO NOT EDIT\n\nPYTEST_DONT_REWRITE\n", 1))
     return target
 
 

@@ -1,6 +1,8 @@
-"""Test helpers: a pymavlink ground station that steps a lockstep swarm while it waits.
+"""Test helpers: a pymavlink ground station that steps a lockstep swarm while it waits, and
+fleets of simulated vehicles on free ports for a MAVLink client under test.
 
-Used by the project's tests; handy in scripts that drive the simulated vehicles too.
+Used by the project's tests and by the pytest plugin (:mod:`fake_autopilot.pytest_plugin`);
+handy in scripts that drive the simulated vehicles too.
 """
 
 from __future__ import annotations
@@ -8,11 +10,13 @@ from __future__ import annotations
 import math
 import socket
 import time
-from typing import Any, Callable
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Iterator
 
 import coopsearch_dialect as cd
 from coopsearch_dialect import mavlink as mav
-from fake_autopilot import Swarm
+from fake_autopilot import FaultConfig, Swarm, Vehicle, VehicleConfig
+from fake_autopilot.kinematics import Geo
 
 NAN = math.nan
 
@@ -121,9 +125,6 @@ def fly_up(ground: Ground, v: Any, alt: float = 10.0) -> None:
     assert v.alt >= alt - 0.5
 
 
-
-
-
 def item(seq: int, command: int, lat: float = 0.0, lon: float = 0.0, alt: float = 0.0,
          p1: float = 0.0, p2: float = 0.0, p3: float = 0.0, p4: float = 0.0,
          frame: int = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mission_type: int = mav.MAV_MISSION_TYPE_MISSION,
@@ -168,4 +169,203 @@ def download(ground: Ground, sysid: int, mission_type: int = mav.MAV_MISSION_TYP
         out.append(it)
     ground.mav.mission_ack_send(sysid, 1, mav.MAV_MISSION_ACCEPTED, mission_type)
     return out
-__all__ = ["Ground", "free_udp_port", "fly_up", "item", "upload", "download", "NAN"]
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """The simulator's true state of one vehicle at one instant (not what its telemetry says)."""
+
+    sysid: int
+    time: float  # simulated seconds since the vehicle started
+    lat: float
+    lon: float
+    alt: float  # above home, m
+    alt_amsl: float
+    north: float  # m from home
+    east: float
+    heading_deg: float
+    speed: float  # m/s, horizontal
+    armed: bool
+    airborne: bool
+    mode: str  # the flavour's mode name, e.g. "HOLD" (PX4) or "GUIDED" (ArduPilot)
+    alive: bool
+    mission_seq: int
+
+
+class FakeVehicle:
+    """One simulated vehicle of a :class:`FakeFleet`, sending to its own port on 127.0.0.1.
+
+    The client under test listens on that port: ``mavsdk_url`` for ``Mavsdk.add_any_connection``,
+    ``pymavlink_url`` for ``mavutil.mavlink_connection`` (one client per vehicle at a time).
+    """
+
+    def __init__(self, fleet: "FakeFleet", vehicle: Vehicle, port: int) -> None:
+        self.fleet = fleet
+        self.vehicle = vehicle  # the simulator object itself, for faults, kills and the like
+        self.port = port
+
+    @property
+    def sysid(self) -> int:
+        return self.vehicle.sysid
+
+    @property
+    def autopilot(self) -> str:
+        return self.vehicle.config.autopilot
+
+    @property
+    def mavsdk_url(self) -> str:
+        return f"udpin://127.0.0.1:{self.port}"
+
+    @property
+    def pymavlink_url(self) -> str:
+        return f"udpin:127.0.0.1:{self.port}"
+
+    @property
+    def state(self) -> VehicleState:
+        """A consistent snapshot of the true state, taken under the swarm lock."""
+        v = self.vehicle
+        with self.fleet.swarm.lock:
+            s = v.snapshot()
+            alt_amsl = v.geo.alt0 + v.state.up
+        return VehicleState(sysid=s["sysid"], time=s["time"], lat=s["lat"], lon=s["lon"], alt=s["alt"],
+                            alt_amsl=alt_amsl, north=s["north"], east=s["east"], heading_deg=s["heading_deg"],
+                            speed=s["speed"], armed=s["armed"], airborne=s["airborne"], mode=s["mode"],
+                            alive=s["alive"], mission_seq=s["mission_seq"])
+
+    def step(self, seconds: float) -> None:
+        """Let ``seconds`` of simulated time pass for the whole fleet (see :meth:`FakeFleet.step`)."""
+        self.fleet.step(seconds)
+
+    def wait_until(self, cond: Callable[[], Any], timeout: float = 10.0, what: str = "", **kw: Any) -> Any:
+        """See :meth:`FakeFleet.wait_until`."""
+        return self.fleet.wait_until(cond, timeout=timeout, what=what, **kw)
+
+    def __repr__(self) -> str:
+        return f"<FakeVehicle sysid={self.sysid} {self.autopilot} {self.pymavlink_url}>"
+
+
+class FakeFleet:
+    """Simulated vehicles sharing one clock (a :class:`~fake_autopilot.Swarm`), each on a free port.
+
+    ``lockstep=True``: simulated time moves only in :meth:`step` (and :meth:`wait_until`);
+    otherwise it runs at ``speedup`` times wall-clock time. Links are served all the time.
+    """
+
+    def __init__(self, autopilot: str = "px4", speedup: float = 10.0, lockstep: bool = False,
+                 faults: FaultConfig | None = None, **config: Any) -> None:
+        self.autopilot = autopilot
+        self.faults = faults or FaultConfig()
+        self.config = config  # more VehicleConfig fields for every vehicle
+        self.swarm = Swarm(lockstep=lockstep, speedup=speedup)
+        self.vehicles: list[FakeVehicle] = []
+
+    @property
+    def lockstep(self) -> bool:
+        return self.swarm.lockstep
+
+    @property
+    def speedup(self) -> float:
+        return self.swarm.speedup
+
+    @property
+    def sysids(self) -> list[int]:
+        return [v.sysid for v in self.vehicles]
+
+    def add(self, sysid: int | None = None, **config: Any) -> FakeVehicle:
+        """One more vehicle (next free sysid unless given) on a port of its own; keyword
+        arguments are VehicleConfig fields and override the fleet's."""
+        taken = {v.port for v in self.vehicles}
+        port = free_udp_port()
+        while port in taken:
+            port = free_udp_port()
+        if sysid is None:
+            sysid = max(self.sysids, default=0) + 1
+        fields = {"autopilot": self.autopilot, "faults": self.faults, **self.config, **config}
+        v = self.swarm.add(VehicleConfig(sysid=sysid, endpoint=f"udpout:127.0.0.1:{port}", **fields))
+        handle = FakeVehicle(self, v, port)
+        self.vehicles.append(handle)
+        return handle
+
+    def add_many(self, count: int, first_sysid: int = 1, spacing_m: float = 0.0, seed: int | None = None,
+                 **config: Any) -> list[FakeVehicle]:
+        """``count`` vehicles, sysids ``first_sysid``.., homes ``spacing_m`` apart (east); with a
+        fault ``seed``, vehicle i draws its faults from seed + i."""
+        lat, lon, alt = config.pop("home", self.config.get("home", VehicleConfig().home))
+        faults = config.pop("faults", self.faults)
+        out = []
+        for i in range(count):
+            home = (*Geo(lat, lon, alt).to_latlon(0.0, spacing_m * i), alt)
+            f = faults if seed is None else replace(faults, seed=seed + i)
+            out.append(self.add(first_sysid + i, home=home, faults=f, **config))
+        return out
+
+    def start(self) -> "FakeFleet":
+        self.swarm.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop the I/O thread and close every socket. Idempotent."""
+        self.swarm.stop()
+
+    def __enter__(self) -> "FakeFleet":
+        return self.start()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
+
+    def __len__(self) -> int:
+        return len(self.vehicles)
+
+    def __iter__(self) -> Iterator[FakeVehicle]:
+        return iter(list(self.vehicles))
+
+    def __getitem__(self, i: int) -> FakeVehicle:
+        return self.vehicles[i]
+
+    def vehicle(self, sysid: int) -> FakeVehicle:
+        for v in self.vehicles:
+            if v.sysid == sysid:
+                return v
+        raise KeyError(sysid)
+
+    def _check(self) -> None:
+        if self.swarm.error is not None:
+            raise RuntimeError("the simulator's I/O thread failed") from self.swarm.error
+
+    def step(self, seconds: float, dt: float = 0.1) -> None:
+        """Let ``seconds`` of simulated time pass: in lockstep, advance the clock now; when
+        free-running, wait (at most twice the expected wall time plus 5 s) until it has."""
+        self._check()
+        if self.lockstep:
+            self.swarm.run_for(seconds, dt)
+            return
+        target = self.swarm.sim_time + seconds
+        with self.swarm.served:
+            ok = self.swarm.served.wait_for(lambda: self.swarm.sim_time >= target or self.swarm.error is not None,
+                                            timeout=2 * seconds / self.speedup + 5.0)
+        self._check()
+        if not ok:
+            raise TimeoutError(f"simulated clock stuck at {self.swarm.sim_time:.1f} s, waiting for {target:.1f} s")
+
+    def wait_until(self, cond: Callable[[], Any], timeout: float = 10.0, what: str = "",
+                   poll: float = 0.02, step: float | None = None) -> Any:
+        """Call ``cond`` every ``poll`` wall seconds until it returns something true, and return
+        that; a lockstep fleet is stepped ``step`` simulated seconds between calls (default
+        ``poll * speedup``: the pace it would keep free-running). TimeoutError after
+        ``timeout`` wall seconds."""
+        step = poll * self.speedup if step is None else step
+        end = time.monotonic() + timeout
+        while True:
+            got = cond()
+            if got:
+                return got
+            self._check()
+            if time.monotonic() >= end:
+                raise TimeoutError(f"timed out after {timeout:g} s waiting for {what or cond}")
+            if self.lockstep:
+                self.swarm.step(step)
+            time.sleep(poll)
+
+
+__all__ = ["Ground", "free_udp_port", "fly_up", "item", "upload", "download", "NAN", "VehicleState",
+           "FakeVehicle", "FakeFleet"]

@@ -1,4 +1,9 @@
-"""Fixtures for the fake_autopilot tests: a lockstep swarm and a pymavlink ground station."""
+"""Fixtures for the fake_autopilot tests: a lockstep swarm and a pymavlink ground station.
+
+The swarm comes from the project's own pytest plugin (``fake_fleet``, registered by the
+``pytest11`` entry point, so not named in ``pytest_plugins`` here), which stops it at
+teardown; vehicles are added to it directly so that they all send to the one ``ground``.
+"""
 
 from __future__ import annotations
 
@@ -11,11 +16,9 @@ from fake_autopilot.testing import Ground
 
 
 @pytest.fixture
-def swarm():
-    s = Swarm(lockstep=True)
-    s.start()
-    yield s
-    s.stop()
+def swarm(fake_fleet) -> Swarm:
+    """An empty, started lockstep swarm (a fleet of none), stopped at teardown."""
+    return fake_fleet(0, lockstep=True, speedup=1.0).swarm
 
 
 @pytest.fixture

@@ -16,6 +16,7 @@ FILES = sorted(PACKAGE.rglob("*.py"))
 MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 60
 ALLOWED_TOP_LEVEL = {"fake_autopilot", "coopsearch_dialect", "pymavlink", "numpy"}
+ALSO_ALLOWED = {"fake_autopilot.pytest_plugin": {"pytest"}}  # a pytest plugin imports pytest
 
 
 def _module_name(path: Path) -> str:
@@ -98,6 +99,7 @@ def test_imports_only_the_dialect_pymavlink_numpy_and_the_standard_library():
     for m, p in MODULES.items():
         for i in _imports(p):
             top = i.split(".")[0]
-            if top not in ALLOWED_TOP_LEVEL and top not in sys.stdlib_module_names:
+            if top not in ALLOWED_TOP_LEVEL and top not in sys.stdlib_module_names \
+                    and top not in ALSO_ALLOWED.get(m, ()):
                 foreign.setdefault(m, set()).add(i)
     assert foreign == {}
