@@ -5,8 +5,8 @@ ground side); it holds no state of either. It provides
 
 * ``mavlink``: the pymavlink-generated module (``coopsearch.py``, MAVLink 2, parses
   MAVLink 1 too); regenerate it with ``python -m coopsearch_dialect.regenerate``.
-* :func:`connect`: a pymavlink connection (``udpin:``/``udpout:``/``tcp:`` strings)
-  that speaks this dialect.
+* :func:`connect`: a pymavlink connection that speaks this dialect, from any connection
+  string both sides take (:mod:`.endpoints`: pymavlink forms, serial, MAVSDK URLs).
 * :class:`ScanReceiver`: the ground-side half of reliable scan delivery: it
   acknowledges every COOPSEARCH_SCAN copy and reports each scan exactly once.
 * :class:`ScanSender` (:mod:`.sender`): the sending half: numbers scans and repeats each
@@ -41,11 +41,23 @@ __all__ = ["mavlink", "connect", "ScanReceiver", "ScanSender", "Scan", "MSG_ID_S
 def connect(device: str, source_system: int = 255, source_component: int = 190, **kwargs: Any):
     """Open a pymavlink connection (``mavutil.mavfile``) that speaks this dialect in MAVLink 2.
 
-    ``device`` is a pymavlink connection string such as ``udpin:127.0.0.1:14550``.
+    ``device`` is a connection string such as ``udpin:127.0.0.1:14550``, ``tcp:HOST:5760``,
+    ``/dev/ttyUSB0:57600`` or ``udp://:14540`` (MAVSDK's forms become pymavlink's); what
+    :mod:`.endpoints` does not take (a log file, ``udpbcast:``) goes to pymavlink as it is.
     Extra keyword arguments go to ``mavutil.mavlink_connection``.
     """
     from pymavlink import mavutil
 
+    from .endpoints import EndpointError, parse_endpoint
+
+    try:
+        spec = parse_endpoint(device)
+    except EndpointError:
+        pass
+    else:
+        device = spec.device if spec.kind == "serial" else str(spec)
+        if spec.kind == "serial":
+            kwargs["baud"] = spec.baud
     conn = mavutil.mavlink_connection(
         device, source_system=source_system, source_component=source_component, **kwargs
     )

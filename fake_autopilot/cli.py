@@ -124,17 +124,24 @@ def _param(text: str) -> tuple[str, float]:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="fake-autopilot", description="Lightweight simulated MAVLink autopilot(s) (PX4 or ArduPilot flavour).")
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the first vehicle (default 1)")
-    p.add_argument("--autopilot", choices=flavour_names(), default="px4")
-    p.add_argument("--vehicle", choices=model_names(), default="copter")
+    p.add_argument("--autopilot", choices=flavour_names(), default="ardupilot",
+                   help="autopilot flavour: its modes, parameters, mission rules (default "
+                   "ardupilot, as coopsearch's)")
+    p.add_argument("--vehicle", choices=model_names(), default="copter",
+                   help="airframe (default copter)")
     p.add_argument("--connect", default="udpout:127.0.0.1:14540",
-                   help="udpout:HOST:PORT (send to a ground station) or udpin:HOST:PORT (listen)")
+                   help="udpout:HOST:PORT (send to a ground station), udpin:HOST:PORT or udp:HOST:PORT "
+                        "(listen), tcpin:HOST:PORT (listen for TCP, as SITL's tcp:5760), tcp:HOST:PORT "
+                        "(connect to a ground that listens), DEVICE:BAUD (serial) or a MAVSDK URL "
+                        "(udp://:14540, udpout://HOST:PORT, tcp://HOST:PORT, serial:///dev/ttyUSB0:57600)")
     p.add_argument("--speedup", type=_speedup, default=1.0,
                    help=f"simulated seconds per wall second, 0 < X <= {MAX_SPEEDUP:g}")
     p.add_argument("--home", type=_home, default=DEFAULT_HOME, help="LAT,LON,ALT of home (ALT AMSL, m)")
     p.add_argument("--heading", type=_heading, default=0.0, help="initial heading, degrees in [-360, 360]")
     p.add_argument("--count", type=int, default=1, help="number of vehicles (sysid S+i on port P+i)")
     p.add_argument("--port-step", type=int, default=1,
-                   help="vehicle i uses port P+i*STEP (0: all udpout to one port, e.g. one MAVSDK or QGC)")
+                   help="vehicle i uses port P+i*STEP (0: all on one port: udpout to one MAVSDK or QGC, or "
+                        "one TCP port or connection carrying every vehicle; a serial device is always shared)")
     p.add_argument("--spacing", type=_nonneg, default=0.0, help="metres between the homes of consecutive vehicles (east)")
     p.add_argument("--arm-settle", type=_nonneg, default=None,
                    help="seconds of simulated time before arming is allowed (default: ardupilot 5, px4 0)")
@@ -170,13 +177,14 @@ def configs_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser)
     if not 2 <= args.sensor_component <= 255:
         parser.error("--sensor-component must be 2..255")
     try:
-        mode, host, port = parse_endpoint(args.connect)
+        spec = parse_endpoint(args.connect)
     except ValueError as e:
         parser.error(str(e))
-    if args.port_step < 0 or (args.port_step == 0 and mode == "udpin" and args.count > 1):
-        parser.error("--port-step must be >= 1 for udpin (vehicles cannot share a listening port), >= 0 for udpout")
-    last_port = port + (args.count - 1) * args.port_step
-    if last_port > 65535 or (mode == "udpin" and port == 0 and args.count > 1):
+    step, port = (0 if spec.kind == "serial" else args.port_step), spec.port
+    if args.port_step < 0 or (step == 0 and spec.kind == "udpin" and args.count > 1):
+        parser.error("--port-step must be >= 1 for udpin (vehicles cannot share a UDP listening port), >= 0 otherwise")
+    last_port = port + (args.count - 1) * step
+    if last_port > 65535 or (spec.listens and port == 0 and args.count > 1 and step):
         parser.error(f"ports {port}..{last_port} out of range")
     key = None
     if args.signing_key:
@@ -200,7 +208,7 @@ def configs_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser)
             lat, lon = Geo(lat, lon, alt).to_latlon(0.0, args.spacing * i)
         configs.append(VehicleConfig(
             sysid=args.sysid + i, autopilot=args.autopilot, vehicle=args.vehicle,
-            endpoint=f"{mode}:{host}:{port + i * args.port_step}", home=(lat, lon, alt), heading_deg=args.heading,
+            endpoint=str(spec.with_port(port + i * step)), home=(lat, lon, alt), heading_deg=args.heading,
             arm_settle_s=args.arm_settle, signing_key=key, sensor_component=args.sensor_component,
             faults=FaultConfig(loss_out=loss_out, loss_in=loss_in, latency_ms=args.latency_ms,
                                jitter_ms=args.jitter_ms, duplicate=args.duplicate, reorder=args.reorder,

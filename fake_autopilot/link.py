@@ -1,10 +1,14 @@
-"""One vehicle's MAVLink link: UDP endpoint, framing, signing, fault injection, counters.
+"""One vehicle's MAVLink link: endpoint, framing, signing, fault injection, counters.
 
-Every component of a vehicle (autopilot, payload) sends through the same :class:`Link`
-with its own encoder (own sequence numbers and signing stream). Inbound datagrams are
-parsed one by one with a fresh parser state per datagram, so a truncated frame costs
-that datagram only. Faults (loss, latency, duplication, reordering, outages) are applied
-per direction on whole datagrams, the way a radio or network loses them.
+The endpoint is any form both tools take (:mod:`coopsearch_dialect.endpoints`): UDP, TCP
+(``tcpin:`` listens as ArduPilot SITL does, ``tcp:`` connects), serial, MAVSDK URLs; the
+vehicles given one stream endpoint share it (:class:`_Hub`), as one SITL port or MAVProxy
+link carries several system ids. Every component of a vehicle (autopilot, payload) sends
+through the same :class:`Link` with its own encoder (own sequence numbers and signing
+stream). Inbound datagrams (or the whole frames cut from a stream) are parsed one by one
+with a fresh parser state each, so a truncated frame costs that datagram only. Faults
+(loss, latency, duplication, reordering, outages) are applied per direction on whole
+datagrams or frames, the way a radio or network loses them.
 """
 
 from __future__ import annotations
@@ -13,15 +17,17 @@ import hashlib
 import heapq
 import math
 import random
+import selectors
 import socket
+import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
 from typing import Any, Callable
 
 from coopsearch_dialect import mavlink as mav
+from coopsearch_dialect.endpoints import EndpointSpec, StreamPort, parse_endpoint
 from coopsearch_dialect.signing import key_from_file_bytes, signing_now
-
 
 
 def load_signing_key(path: str) -> bytes:
@@ -100,30 +106,64 @@ class _Writer:
         self.link._outbound(bytes(buf))
 
 
-def parse_endpoint(endpoint: str) -> tuple[str, str, int]:
-    """Split a pymavlink UDP connection string into (mode, host, port)."""
-    parts = endpoint.split(":")
-    if len(parts) != 3 or parts[0] not in ("udpin", "udpout", "udp"):
-        raise ValueError(f"endpoint must be udpin:HOST:PORT or udpout:HOST:PORT, got {endpoint!r}")
-    mode = "udpin" if parts[0] in ("udpin", "udp") else "udpout"
-    try:
-        port = int(parts[2])
-    except ValueError:
-        raise ValueError(f"bad port in endpoint {endpoint!r}") from None
-    if not (0 <= port <= 65535) or (mode == "udpout" and port == 0):
-        raise ValueError(f"bad port in endpoint {endpoint!r}")
-    return mode, parts[1] or "127.0.0.1", port
+_HUBS: dict[str, "_Hub"] = {}  # the stream endpoints open in this process, by pymavlink form
+_HUBS_LOCK = threading.Lock()
+
+
+class _Hub:
+    """A stream endpoint the vehicles configured with it share: each gets every frame that
+    arrives (and keeps what is for it), what each sends goes to every stream. The first reads
+    for all (its swarm polls the rest after it; what comes later waits, ready, for a round)."""
+
+    def __init__(self, spec: EndpointSpec) -> None:
+        self.key = str(spec)
+        self.port = StreamPort(spec)  # OSError if it cannot be opened
+        self.links: list[Link] = []
+        self.lock = threading.Lock()
+
+    @classmethod
+    def attach(cls, link: "Link") -> "_Hub":
+        """Join (or open) the hub of ``link.spec``; ``link.sock`` waits on its streams."""
+        with _HUBS_LOCK:
+            hub = _HUBS.get(str(link.spec)) or cls(link.spec)
+            _HUBS[hub.key] = hub
+            with hub.lock:
+                link.sock = selectors.DefaultSelector()
+                hub.links.append(link)
+                hub.port.watch(link.sock)
+        return hub
+
+    def detach(self, link: "Link") -> None:
+        with _HUBS_LOCK, self.lock:
+            self.links.remove(link)
+            self.port.unwatch(link.sock)
+            if not self.links and _HUBS.get(self.key) is self:
+                self.port.close()
+                del _HUBS[self.key]
+
+    def take(self, link: "Link") -> list[bytes]:
+        """The frames ``link`` has not taken yet (the first link reads every stream first:
+        accepts clients, hands each frame to every vehicle)."""
+        with self.lock:
+            if link is self.links[0]:
+                arrived = [f for fd in self.port.fds() for _, f in self.port.read(fd) if f]
+                for other in self.links if arrived else ():
+                    other._frames += arrived
+            frames, link._frames = link._frames, []
+        return frames
 
 
 class Link:
-    """UDP link of one vehicle. Not thread-safe: the swarm serialises access."""
+    """The link of one vehicle (``sock``, what the swarm waits on: the UDP socket, or a
+    selector over the streams of its hub). Not thread-safe: the swarm serialises access."""
 
     MAX_PEERS = 8
 
     def __init__(self, endpoint: str, faults: FaultConfig | None = None,
                  signing_key: bytes | None = None, sim_time: Callable[[], float] = lambda: 0.0) -> None:
         self.endpoint = endpoint
-        self.mode, host, port = parse_endpoint(endpoint)
+        self.spec = parse_endpoint(endpoint)  # EndpointError (a ValueError) if malformed
+        self.mode = self.spec.kind
         self.faults = faults or FaultConfig()
         self.faults.validate()
         self.rng = random.Random(self.faults.seed)
@@ -131,16 +171,10 @@ class Link:
         self._clean = not (f.loss_out or f.latency_ms or f.jitter_ms or f.duplicate or f.reorder or f.outages)
         self.sim_time = sim_time
         self.stats: Counter = Counter()
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        if self.mode == "udpin":
-            self.sock.bind((host, port))
-            self.peers: list[tuple[str, int]] = []
-        else:
-            self.sock.bind(("127.0.0.1" if host.startswith("127.") or host == "localhost" else "0.0.0.0", 0))
-            self.peers = [(socket.gethostbyname(host), port)]
-        self.sock.setblocking(False)
-        self.local_address = self.sock.getsockname()
+        self.peers: list[tuple[str, int]] = []
+        self._hub: _Hub | None = None
+        self._frames: list[bytes] = []  # frames of the hub's streams not yet taken
+        self._open()
         self.signing_key = signing_key
         self.parser = _Parser(self.stats)
         if signing_key is not None:
@@ -154,6 +188,24 @@ class Link:
         self._inbox: list[Any] = []
         self.silent = False
         self.closed = False
+
+    def _open(self) -> None:
+        """The UDP socket, or this vehicle's place at the stream endpoint (OSError if it
+        cannot be opened: port busy, no server, no device)."""
+        host, port = self.spec.host, self.spec.port
+        if self.spec.stream:
+            self._hub = _Hub.attach(self)  # sets self.sock
+            self.local_address = self._hub.port.local_address
+            return
+        self.sock: Any = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        if self.mode == "udpin":
+            self.sock.bind((host, port))
+        else:
+            self.sock.bind(("127.0.0.1" if host.startswith("127.") or host == "localhost" else "0.0.0.0", 0))
+            self.peers = [(socket.gethostbyname(host), port)]
+        self.sock.setblocking(False)
+        self.local_address = self.sock.getsockname()
 
     # -- outbound -------------------------------------------------------------------------
     def encoder(self, sysid: int, compid: int) -> mav.MAVLink:
@@ -230,6 +282,11 @@ class Link:
     def _sendto(self, data: bytes) -> None:
         if self.closed:
             return
+        if self._hub is not None:
+            with self._hub.lock:
+                sent = self._hub.port.write(data)
+            self.stats["tx_datagrams" if sent else "tx_no_peer"] += 1
+            return
         if not self.peers:
             self.stats["tx_no_peer"] += 1
             return
@@ -251,22 +308,29 @@ class Link:
     def fileno(self) -> int:
         return self.sock.fileno()
 
-    def receive(self) -> list[Any]:
-        """Read every waiting datagram; return the messages that passed (in order)."""
-        self._inbox: list[Any] = []
+    def _datagrams(self) -> list[bytes]:
+        """Every datagram waiting (a listening link answers its latest peers)."""
+        out = []
         while True:
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
-                break
+                return out
             except OSError:
                 self.stats["rx_errors"] += 1
-                break
+                return out
             if self.closed:
                 continue
             if self.mode == "udpin" and addr not in self.peers:
                 self.peers.append(addr)
                 del self.peers[:-self.MAX_PEERS]
+            out.append(data)
+
+    def receive(self) -> list[Any]:
+        """Read every waiting datagram (or frame); return the messages that passed (in order)."""
+        self._inbox: list[Any] = []
+        arrived = self._hub.take(self) if self._hub is not None else self._datagrams()
+        for data in arrived if not self.closed else ():
             self.stats["rx_datagrams"] += 1
             if self._in_outage():
                 self.stats["rx_dropped_outage"] += 1
@@ -327,6 +391,8 @@ class Link:
     def close(self) -> None:
         if not self.closed:
             self.closed = True
+            if self._hub is not None:
+                self._hub.detach(self)
             try:
                 self.sock.close()
             except OSError:

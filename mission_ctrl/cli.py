@@ -19,7 +19,7 @@ from typing import Callable, Sequence
 from .config import ConfigError
 from .link.base import LinkError
 from .link.flavours import FlavourError
-from .link.transport import EndpointError, parse_endpoint
+from .link.transport import EndpointError
 
 EXIT_USAGE = 2
 
@@ -91,9 +91,14 @@ def path_arg(text: str) -> Path:
 
 
 def endpoint(text: str) -> str:
-    """An argparse type: a ``udpin:HOST:PORT`` or ``udpout:HOST:PORT`` string, checked."""
+    """An argparse type: a connection string of any form (``udpin:``, ``udpout:``, ``udp:``,
+    ``tcp:``, ``tcpin:``, ``DEVICE:BAUD``, MAVSDK URLs), checked before anything starts or
+    is written: a TCP server must answer (the connection is closed again) and a serial
+    device must exist."""
+    from .link.endpoints import check_endpoint
+
     try:
-        parse_endpoint(text)
+        check_endpoint(text)
     except EndpointError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
     return text
@@ -203,7 +208,9 @@ def add_ground_commands(sub: argparse._SubParsersAction) -> None:
         p = sub.add_parser(name, help=helptext, description=helptext[0].upper() + helptext[1:]
                            + " over the MAVLink mission protocol (the spec's timeouts and retries).")
         p.add_argument("--connect", type=endpoint, required=True, metavar="ENDPOINT",
-                       help="udpin:HOST:PORT (the vehicle sends there) or udpout:HOST:PORT")
+                       help="udpin:HOST:PORT (the vehicle sends there), udpout:HOST:PORT, "
+                       "tcp:HOST:PORT (a TCP server, e.g. SITL's tcp:127.0.0.1:5760), "
+                       "tcpin:HOST:PORT, DEVICE:BAUD (serial) or a MAVSDK URL (udp://:14540)")
         p.add_argument("--sysid", type=sysid, required=True, help="the vehicle's system id, 1..255")
         p.add_argument("--timeout", type=number(0.0, MAX_TIMEOUT_S, lo_open=True), default=10.0,
                        help=f"seconds to wait for the vehicle's heartbeat (at most {MAX_TIMEOUT_S:g})")

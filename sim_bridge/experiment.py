@@ -1,7 +1,9 @@
 """The Monte Carlo experiment of the paper's Section V: strategies x runs x steps.
 
 Every strategy meets the same environments (run r of seed S has the same targets,
-threats and sensor/threat draws for all strategies), so strategies compare pairwise.
+threats and sensor/threat draws for all strategies), so strategies compare pairwise: each
+paired difference is first minus second, its t-statistic has its sign
+(:func:`paired_comparison`). Intervals are 95% with Student's t (:mod:`.stats`).
 Results are written as they complete: ``status.json`` and ``config.toml`` first, then
 ``summary.csv`` and ``runs.csv`` after each strategy (each file rewritten whole and renamed
 into place, so it always holds whole strategies), ``figures.png`` at the end, then
@@ -24,8 +26,9 @@ from mission_ctrl.config import ConfigError
 from mission_ctrl.plans.files import write_text_atomic
 
 from .batch import METRICS, RunMetrics, chunks, run_batch
-from .output import record_plot_error, save_figure, set_status
+from .output import new_figure, record_plot_error, save_figure, set_status
 from .scenario import Scenario, validate
+from .stats import half_width
 
 SUMMARY_COLUMNS = (
     "strategy", "t", "runs", "found_mean", "found_std", "true_mean", "false_mean",
@@ -133,6 +136,22 @@ def _csv_text(columns: Sequence[str], rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+def summary_columns(rows: Sequence[dict]) -> tuple[str, ...]:
+    """summary.csv's columns: the networked model's too if any row has them."""
+    return SUMMARY_COLUMNS + (NET_SUMMARY_COLUMNS if any(
+        NET_SUMMARY_COLUMNS[0] in r for r in rows) else ())
+
+
+def summary_csv(rows: list[dict]) -> str:
+    """The text of summary.csv for these :meth:`StrategyResult.summary_rows`."""
+    return _csv_text(summary_columns(rows), rows)
+
+
+def runs_csv(rows: list[dict]) -> str:
+    """The text of runs.csv for these :meth:`StrategyResult.run_rows`."""
+    return _csv_text(RUNS_COLUMNS, rows)
+
+
 class ExperimentWriter:
     """Writes an experiment folder as strategies finish, so an interruption keeps what is
     done; every file is whole at every moment, and ``status.json`` says how far it got."""
@@ -151,10 +170,8 @@ class ExperimentWriter:
     def add(self, result: StrategyResult) -> None:
         self.summary_rows += result.summary_rows()
         self.run_rows += result.run_rows()
-        columns = SUMMARY_COLUMNS + (NET_SUMMARY_COLUMNS if any(
-            NET_SUMMARY_COLUMNS[0] in r for r in self.summary_rows) else ())
-        write_text_atomic(self.out / "summary.csv", _csv_text(columns, self.summary_rows))
-        write_text_atomic(self.out / "runs.csv", _csv_text(RUNS_COLUMNS, self.run_rows))
+        write_text_atomic(self.out / "summary.csv", summary_csv(self.summary_rows))
+        write_text_atomic(self.out / "runs.csv", runs_csv(self.run_rows))
         self.done.append(result.strategy)
         set_status(self.out, strategies_done=self.done)
 
@@ -172,30 +189,34 @@ def final_table(results: Sequence[StrategyResult]) -> str:
     lines = [head, "-" * len(head)]
     for r in results:
         m = r.metrics
-        n = len(m.runs)
-
-        def ci(a: np.ndarray) -> float:
-            return 1.96 * a.std(ddof=1) / math.sqrt(n) if n > 1 else 0.0
-
         f, u = m.found[:, -1], m.uncertainty[:, -1]
         lines.append(
-            f"{r.strategy:<22} {f.mean():6.2f} ±{ci(f):5.2f} {m.true[:, -1].mean():6.2f} "
-            f"{m.false[:, -1].mean():6.2f} {u.mean():7.4f} ±{ci(u):6.4f} {m.alive[:, -1].mean():6.2f}"
+            f"{r.strategy:<22} {f.mean():6.2f} ±{half_width(f):5.2f} {m.true[:, -1].mean():6.2f} "
+            f"{m.false[:, -1].mean():6.2f} {u.mean():7.4f} ±{half_width(u):6.4f} "
+            f"{m.alive[:, -1].mean():6.2f}"
         )
     return "\n".join(lines)
 
 
 def paired_comparison(a: StrategyResult, b: StrategyResult, metric: str) -> dict:
-    """Paired difference a - b of a final metric over the same runs (same environments)."""
+    """Paired difference a - b of a final metric over the same runs (same environments).
+
+    The convention of every t-statistic here: first minus second. ``mean`` is the mean of
+    d = a - b, ``t`` = mean(d) / se(d) has the sign of ``mean`` (positive: ``a`` ends
+    higher), ``wins`` counts runs where d > 0 and ``losses`` where d < 0."""
     assert np.array_equal(a.metrics.runs, b.metrics.runs)
     d = getattr(a.metrics, metric)[:, -1] - getattr(b.metrics, metric)[:, -1]
     n = len(d)
-    sd = d.std(ddof=1) if n > 1 else 0.0
-    se = sd / math.sqrt(n) if n > 1 else 0.0
+    mean = float(d.mean())
+    se = float(d.std(ddof=1) / math.sqrt(n)) if n > 1 else 0.0
+    if se > 0:
+        t = mean / se
+    else:  # every difference equal: as far from zero as can be, on the side of the mean
+        t = math.copysign(math.inf, mean) if mean else 0.0
     return {
-        "mean": float(d.mean()),
-        "se": float(se),
-        "t": float(d.mean() / se) if se > 0 else (math.inf if d.mean() else 0.0),
+        "mean": mean,
+        "se": se,
+        "t": t,
         "wins": int((d > 0).sum()),
         "losses": int((d < 0).sum()),
         "n": n,
@@ -203,13 +224,12 @@ def paired_comparison(a: StrategyResult, b: StrategyResult, metric: str) -> dict
 
 
 def plot(results: Sequence[StrategyResult], path: Path, title: str = "") -> None:
-    """figures.png: found (fig. 2), residual uncertainty (fig. 3) and UAVs alive vs time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.8), constrained_layout=True)
+    """figures.png: found (fig. 2), residual uncertainty (fig. 3) and UAVs alive vs time,
+    each mean with its 95% confidence band (Student's t). Drawn on the Agg canvas with
+    fixed margins: no pyplot, no layout engine (which would draw the figure twice)."""
+    fig = new_figure((16, 4.8))
+    axes = fig.subplots(1, 3)
+    fig.subplots_adjust(left=0.045, right=0.99, bottom=0.115, top=0.865, wspace=0.22)
     panels = (
         ("found", "targets found (cells with ζ = 1)", "Fig. 2 analogue"),
         ("uncertainty", "residual uncertainty U(t), eq. 28", "Fig. 3 analogue"),
@@ -218,10 +238,9 @@ def plot(results: Sequence[StrategyResult], path: Path, title: str = "") -> None
     for ax, (metric, ylabel, name) in zip(axes, panels):
         for i, r in enumerate(results):
             a = getattr(r.metrics, metric)
-            n = a.shape[0]
             t = np.arange(a.shape[1])
             mean = a.mean(axis=0)
-            half = 1.96 * a.std(axis=0, ddof=1) / math.sqrt(n) if n > 1 else np.zeros_like(mean)
+            half = half_width(a, axis=0)
             color = f"C{i}"
             ax.plot(t, mean, color=color, label=r.strategy)
             ax.fill_between(t, mean - half, mean + half, color=color, alpha=0.2, linewidth=0)
@@ -234,11 +253,9 @@ def plot(results: Sequence[StrategyResult], path: Path, title: str = "") -> None
     axes[0].plot([], [], color="gray", linestyle=":", label="true confirmations only")
     axes[0].legend(fontsize=8)
     n = results[0].metrics.found.shape[0] if results else 0
-    fig.suptitle(f"{title}: mean of {n} runs, bands = 95% confidence interval of the mean")
-    try:
-        save_figure(fig, path, dpi=110)
-    finally:
-        plt.close(fig)
+    fig.suptitle(f"{title}: mean of {n} runs, bands = 95% confidence interval of the mean "
+                 "(Student's t)")
+    save_figure(fig, path, dpi=100)
 
 
 def run_experiment(
@@ -276,13 +293,22 @@ def report(scenario: Scenario, results: Sequence[StrategyResult], elapsed: float
     wanted += [(v, "cooperative") for v in by_name if v.startswith("cooperative:")]
     pairs = [(a, b) for a, b in wanted if a in by_name and b in by_name]
     if pairs and e.runs > 1:
-        lines.append("\npaired differences on the same environments (found; uncertainty):")
+        lines.append("\npaired differences first - second on the same environments (found; "
+                     "uncertainty), t of the difference:")
         for a, b in pairs:
             f = paired_comparison(by_name[a], by_name[b], "found")
-            u = paired_comparison(by_name[b], by_name[a], "uncertainty")
+            u = paired_comparison(by_name[a], by_name[b], "uncertainty")
             lines.append(
-                f"  {a} - {b}: found {f['mean']:+.2f} (t = {f['t']:.1f}, "
+                f"  {a} - {b}: found {f['mean']:+.2f} (t = {f['t']:+.1f}, "
                 f"{f['wins']} wins / {f['losses']} losses); uncertainty "
-                f"{-u['mean']:+.4f} (t = {u['t']:.1f})"
+                f"{u['mean']:+.4f} (t = {u['t']:+.1f})"
             )
     return "\n".join(lines)
+
+
+def comparisons(results: Sequence[StrategyResult]) -> list[dict]:
+    """Each pair of strategies (in their order: first, second) paired on every final
+    metric: records of :func:`paired_comparison`, first minus second, with their names."""
+    return [{"first": a.strategy, "second": b.strategy, "metric": metric,
+             **paired_comparison(a, b, metric)}
+            for i, a in enumerate(results) for b in results[i + 1:] for metric in METRICS]

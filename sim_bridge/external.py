@@ -1,8 +1,9 @@
 """The world for external autopilots (ArduPilot or PX4 SITL, real vehicles, or
 ``fake-autopilot`` processes): a MAVLink router with the world attached.
 
-Each external vehicle is reached at its own ``--connect`` endpoint; the bridge relays its
-frames to the ground link and back, unchanged. On the way it watches the vehicle's
+Each external vehicle is reached at its own ``--connect`` endpoint, of any form the ground
+takes (UDP, a TCP client of SITL's ``tcp:HOST:5760``, a TCP server, serial, MAVSDK URLs);
+the bridge relays its frames to the ground link and back, unchanged. On the way it watches the vehicle's
 telemetry (GLOBAL_POSITION_INT) and the waypoints the ground sends it (DO_REPOSITION):
 when the vehicle reaches a new waypoint it makes a scan there and sends it to the ground
 as the vehicle's own sensor component would (COOPSEARCH_SCAN from the vehicle's system id,
@@ -67,14 +68,18 @@ class ExternalBridge:
         self.lock = threading.Lock()
         self.scans = 0
         self.kills: list[tuple[int, int, str]] = []
-        for spec in connects:
-            ep = Endpoint.open(spec)
-            g = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            g.bind(("127.0.0.1", 0))
-            g.setblocking(False)
-            self.vehicles.append(_Vehicle(ep, g))
         self._ground_encoder = self._encoder(254, 1)  # the world as a ground station (254)
         self.thread = threading.Thread(target=self._loop, name="external-world", daemon=True)
+        try:
+            for spec in connects:
+                ep = Endpoint.open(spec)  # EndpointError: malformed, or cannot be opened
+                g = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                g.bind(("127.0.0.1", 0))
+                g.setblocking(False)
+                self.vehicles.append(_Vehicle(ep, g))
+        except BaseException:
+            self.close()
+            raise
 
     def sysids(self, timeout: float) -> list[int]:
         """The vehicles' system ids, from their first heartbeats (before the ground starts)."""
@@ -107,29 +112,33 @@ class ExternalBridge:
                 self._world(i, v, now)
 
     def _poll(self, timeout: float) -> None:
-        socks = {}
+        fds: dict[int, tuple[str, _Vehicle]] = {}
         for v in self.vehicles:
-            socks[v.endpoint.sock] = ("vehicle", v)
-            socks[v.to_ground] = ("ground", v)
-        ready, _, _ = select.select(list(socks), [], [], timeout)
-        for sk in ready:
-            side, v = socks[sk]
-            while True:
-                try:
-                    data, addr = sk.recvfrom(65535)
-                except (BlockingIOError, InterruptedError, OSError):
-                    break
-                if side == "vehicle":
+            fds.update((fd, ("vehicle", v)) for fd in v.endpoint.fds())
+            fds[v.to_ground.fileno()] = ("ground", v)
+        ready, _, _ = select.select(list(fds), [], [], timeout)
+        for fd in ready:
+            side, v = fds[fd]
+            if side == "vehicle":
+                for addr, data in v.endpoint.read(fd):
+                    if not data:  # a stream that ended: its partial frame goes with it
+                        v.endpoint.parsers.pop(addr, None)
+                        continue
                     v.vehicle_addr = addr
                     self._from_vehicle(v, data, addr)
-                else:
-                    self._from_ground(v, data)
+                continue
+            while True:
+                try:
+                    data = v.to_ground.recv(65535)
+                except (BlockingIOError, InterruptedError, OSError):
+                    break
+                self._from_ground(v, data)
 
     def _to_vehicle(self, v: _Vehicle, data: bytes) -> None:
-        addr = v.endpoint.peer or v.vehicle_addr
-        if addr is not None:
+        addrs = v.endpoint.default_peers() or ([v.vehicle_addr] if v.vehicle_addr else [])
+        for addr in addrs:
             try:
-                v.endpoint.sock.sendto(data, addr)
+                v.endpoint.send_to(data, addr)
             except OSError:
                 pass
 

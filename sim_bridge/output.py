@@ -12,7 +12,6 @@ cannot be drawn is recorded (``plot_error``) and never fails the run.
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -25,20 +24,28 @@ from mission_ctrl.plans.formats import format_names, mission_formats
 from mission_ctrl.search.grid import Grid
 from mission_ctrl.search.maps import attack_region
 
+from .folders import OUTPUT_FILES, out_folder, output_files, prepare_out  # noqa: F401 (kept here too)
 from .scenario import Scenario
 
 RUN_COLUMNS = ("t", "found", "true", "false", "uncertainty", "alive")
 STATUS = "status.json"
-# the files a run, an experiment, a plan or a sweep writes in its folder (and vehicle-N.*)
-OUTPUT_FILES = ("status.json", "config.toml", "run.csv", "summary.json", "map.png", "map-own.png",
-                "search.geojson", "summary.csv", "runs.csv", "figures.png", "sweep.csv",
-                "sweep.png", "vary.json")
 
 
 def _fmt(v: Any) -> str:
     if isinstance(v, (float, np.floating)):
         return f"{float(v):.10g}"
     return str(int(v)) if isinstance(v, (np.integer, np.bool_)) else str(v)
+
+
+def new_figure(size: tuple[float, float], layout: str | None = None) -> Any:
+    """A matplotlib figure on the Agg canvas, without pyplot: no backend to choose and no
+    global figure registry to import, fill or close (faster, and safe in threads)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout=layout)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def save_figure(fig: Any, path: Path, dpi: int) -> None:
@@ -100,34 +107,19 @@ def plot_warning(out: Path) -> int:
     return 0
 
 
-_VEHICLE_FILE = re.compile(r"vehicle-\d+(\.[a-z]+)$")
-
-
-def output_files(out: Path) -> list[Path]:
-    """The files in ``out`` that this project's runs, experiments and plans write
-    (and temporary files of theirs left by a kill)."""
-    suffixes = {s for fmt in mission_formats() for s in fmt.suffixes}
-    found = []
-    for p in sorted(Path(out).iterdir()) if Path(out).is_dir() else []:
-        name = p.name
-        if name.startswith(".") and name.endswith(".tmp"):
-            name = name[1:].rsplit(".", 2)[0]
-        m = _VEHICLE_FILE.match(name)
-        if p.is_file() and (name in OUTPUT_FILES or (m and m.group(1) in suffixes)):
-            found.append(p)
-    return found
-
-
 @dataclass
 class RunWriter:
-    """Writes a run folder incrementally."""
+    """Writes a run folder incrementally (``out`` None: keeps the rows, writes nothing)."""
 
-    out: Path
+    out: Path | None
     scenario: Scenario
     rows: list[dict] = field(default_factory=list)
     columns: tuple[str, ...] = RUN_COLUMNS  # and the networked model's, when it runs
 
     def __post_init__(self) -> None:
+        self._f = None
+        if self.out is None:
+            return
         self.out = Path(self.out)
         self.out.mkdir(parents=True, exist_ok=True)
         set_status(self.out, "run", "running")
@@ -140,10 +132,11 @@ class RunWriter:
         """One step's metrics (run 0 of the session's arrays)."""
         r = {"t": t, **{k: np.asarray(metrics[k]).reshape(-1)[0] for k in self.columns[1:]}}
         self.rows.append(r)
-        self._f.write(csv_line([_fmt(r[c]) for c in self.columns]).encode())
+        if self._f is not None:
+            self._f.write(run_csv_line(r, self.columns).encode())
 
     def close(self) -> None:
-        if not self._f.closed:
+        if self._f is not None and not self._f.closed:
             self._f.close()
 
     def summary(self, data: dict[str, Any]) -> dict[str, Any]:
@@ -155,8 +148,14 @@ class RunWriter:
                       for k, v in final.items() if k != "t"},
             **data,
         }
-        write_text_atomic(self.out / "summary.json", json.dumps(doc, indent=2, default=_json))
+        if self.out is not None:
+            write_text_atomic(self.out / "summary.json", json.dumps(doc, indent=2, default=_json))
         return doc
+
+
+def run_csv_line(row: dict[str, Any], columns: Sequence[str]) -> str:
+    """One row of run.csv as written (numbers to 10 significant digits)."""
+    return csv_line([_fmt(row[c]) for c in columns])
 
 
 def _json(o: Any) -> Any:
@@ -187,20 +186,11 @@ def plot_map(
     be drawn is recorded in the folder (:func:`record_plot_error`) and its message
     returned; the run's data files are kept either way.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = None
     try:
-        fig = _draw_map(plt, grid, scenario, P, confirmed, is_target, threats, paths, lost, title)
+        fig = _draw_map(grid, scenario, P, confirmed, is_target, threats, paths, lost, title)
         save_figure(fig, Path(path), dpi=100)
     except Exception as e:  # a figure must never cost the run its results
         return record_plot_error(Path(path).parent, Path(path).name, e)
-    finally:
-        if fig is not None:
-            plt.close(fig)
     return None
 
 
@@ -209,10 +199,11 @@ def _map_size(Lx: int, Ly: int) -> tuple[float, float]:
     return 8.5, min(max(8.5 * Ly / Lx + 1.2, 3.0), 26.0)
 
 
-def _draw_map(plt, grid: Grid, scenario: Scenario, P, confirmed, is_target, threats, paths,
+def _draw_map(grid: Grid, scenario: Scenario, P, confirmed, is_target, threats, paths,
               lost, title: str):
     Lx, Ly = grid.Lx, grid.Ly
-    fig, ax = plt.subplots(figsize=_map_size(Lx, Ly), constrained_layout=True)
+    fig = new_figure(_map_size(Lx, Ly), layout="constrained")
+    ax = fig.subplots()
     im = ax.imshow(P.reshape(Ly, Lx), origin="lower", cmap="viridis", vmin=0, vmax=1,
                    extent=(-0.5, Lx - 0.5, -0.5, Ly - 0.5))
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="target probability p at the end")
@@ -289,6 +280,25 @@ def fmt_progress(t: int, T_f: int, m: dict[str, Any], extra: str = "") -> str:
 FORMATS = format_names()  # the mission file registry's: plan, waypoints, geojson
 
 
+def mission_plans(scenario: Scenario, paths: Sequence[Sequence[int]], threats: Sequence[int],
+                  autopilot: str = "ardupilot") -> list[Any]:
+    """Each vehicle's mission (:class:`mission_ctrl.plans.Plan`: takeoff, the cells of its
+    path, RTL; fence: search area and threat regions) for the firmware ``autopilot``."""
+    from mission_ctrl.plans import grid_search_plan
+    from mission_ctrl.plans.geometry import search_area_fence, threat_fences
+
+    geo = scenario.geo()
+    firmware = flavour_named(autopilot).firmware
+    threats = [int(c) for c in threats]
+    # every vehicle's plan has the same fence: its polygons are computed once
+    w = scenario.world
+    fence = [search_area_fence(geo), *threat_fences(geo, threats, w.phi, w.attack_metric)]
+    return [grid_search_plan(geo, [int(c) for c in cells], threats=threats, phi=w.phi,
+                             metric=w.attack_metric, firmware_type=firmware, fence=False,
+                             polygons=list(fence))
+            for cells in paths]
+
+
 def write_flown_paths(
     out: Path,
     scenario: Scenario,
@@ -301,23 +311,15 @@ def write_flown_paths(
     """Each vehicle's flown path as a QGroundControl ``.plan`` and a ``QGC WPL 110``
     ``.waypoints`` mission (takeoff, the cells flown, RTL; fence: search area and threat
     regions), plus ``search.geojson`` with area, threat regions, confirmed cells and paths."""
-    from mission_ctrl.plans import grid_search_plan, search_features, write_geojson
-    from mission_ctrl.plans.geometry import search_area_fence, threat_fences
+    from mission_ctrl.plans import search_features, write_geojson
 
-    geo = scenario.geo()
-    firmware = flavour_named(autopilot).firmware
     threats = [int(c) for c in threats]
     written = []
-    # every vehicle's plan has the same fence: its polygons are computed once
-    w = scenario.world
-    fence = [search_area_fence(geo), *threat_fences(geo, threats, w.phi, w.attack_metric)]
-    for i, cells in enumerate(paths):
-        plan = grid_search_plan(geo, [int(c) for c in cells], threats=threats, phi=w.phi,
-                                metric=w.attack_metric, firmware_type=firmware,
-                                fence=False, polygons=list(fence))
+    for i, plan in enumerate(mission_plans(scenario, paths, threats, autopilot)):
         for fmt in mission_formats():
             if fmt.name in formats:
                 written.append(fmt.write(plan, Path(out) / f"vehicle-{i + 1}{fmt.suffix}"))
+    w, geo = scenario.world, scenario.geo()
     if "geojson" not in formats:
         return written
     features = search_features(
@@ -327,42 +329,3 @@ def write_flown_paths(
     )
     written.append(write_geojson(features, Path(out) / "search.geojson"))
     return written
-
-
-def out_folder(out: Path | None, kind: str, force: bool = False, reuse: bool = False) -> Path:
-    """:func:`prepare_out` of ``out``, or of a new folder here named for the command
-    (``kind``) and the time."""
-    if out is None:
-        import time
-
-        stem = f"coopsearch-{kind}-{time.strftime('%Y%m%d-%H%M%S')}"
-        out, n = Path(stem), 1
-        while out.exists():
-            n += 1
-            out = Path(f"{stem}-{n}")
-    return prepare_out(out, force=force, reuse=reuse)
-
-
-def prepare_out(out: Path, force: bool = False, reuse: bool = False) -> Path:
-    """Check an ``--out`` folder before anything runs, create it, and (``force``) remove the
-    files a previous run left there. A folder that holds a run's files is refused unless
-    ``force`` (or ``reuse``: a sweep resumes in its own folder); a folder that cannot be
-    created or written is refused. Errors are one-line CliErrors."""
-    from mission_ctrl.cli import CliError, check_writable_folder
-
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out {out}: exists and is not a folder")
-    used = [] if reuse else output_files(out)
-    if used and not force:
-        names = ", ".join(p.name for p in used[:4]) + (", ..." if len(used) > 4 else "")
-        raise CliError(f"--out {out}: already holds a run's files ({names}); give --force to "
-                       "remove them first, or choose another folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise CliError(f"--out {out}: cannot create the folder ({e.strerror or e})") from None
-    check_writable_folder(out, "--out")
-    for p in used:
-        p.unlink(missing_ok=True)
-    return out

@@ -6,23 +6,28 @@ same as run 0 of an experiment with seed ``S``.
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Any, Callable
+
+from mission_ctrl.plans.files import write_text_atomic
 
 from .batch import make_run
 from .direct import DirectRun
 from .networked import NET_METRICS, NetworkedRun
 from .output import RUN_COLUMNS, RunWriter, plot_map, set_status, write_flown_paths
 from .scenario import Scenario
+from .stopping import Terminated, stop_reason
 
 
 def guarded(out: Path, run: Callable[[], Any]) -> Any:
-    """Run ``run()``; status.json says interrupted or failed if it raises."""
+    """Run ``run()``; status.json says interrupted (Ctrl-C, or SIGTERM: ``terminated``) or
+    failed if it raises."""
     try:
         return run()
-    except KeyboardInterrupt:
-        set_status(out, status="interrupted", error="interrupted")
+    except KeyboardInterrupt as e:
+        set_status(out, status="interrupted", error=stop_reason(e))
         raise
     except BaseException as e:
         set_status(out, status="failed", error=" ".join(f"{type(e).__name__}: {e}".split()))
@@ -40,19 +45,36 @@ def run_mission(scenario: Scenario, strategy: str, seed: int, out: Path,
     from .onboard_run import run_onboard
 
     fly = run_onboard if opts.planners == "onboard" else run_mavlink
-    summary = guarded(out, lambda: fly(scenario, strategy, seed, out, opts, progress, log=log))
+    try:
+        summary = guarded(out, lambda: fly(scenario, strategy, seed, out, opts, progress,
+                                           log=log))
+    except Terminated:
+        _note_in_summary(out, error="terminated")  # the loop knows Ctrl-C only
+        raise
     finish_status(out, summary.get("error"))
     return summary
+
+
+def _note_in_summary(out: Path, **fields: Any) -> None:
+    """Update summary.json, if the run wrote one."""
+    path = Path(out) / "summary.json"
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    doc.update(fields)
+    write_text_atomic(path, json.dumps(doc, indent=2))
 
 
 def run_direct(
     scenario: Scenario,
     strategy: str,
     seed: int,
-    out: Path,
+    out: Path | None,
     progress: Callable[[int, dict], None] | None = None,
 ) -> dict:
-    """Fly one direct run; returns the summary written to ``summary.json``."""
+    """Fly one direct run; returns the summary written to ``summary.json`` (``out`` None:
+    the same summary, and no file written)."""
     s = scenario.for_run(strategy, seed)
     run = make_run(s, strategy, [0], seed)
     networked = isinstance(run, NetworkedRun)
@@ -82,8 +104,8 @@ def run_direct(
             writer.row(t + 1, m)
             if progress:
                 progress(t + 1, m)
-    except KeyboardInterrupt:
-        error = "interrupted"
+    except KeyboardInterrupt as e:
+        error = stop_reason(e)
         raise
     except BaseException as e:
         error = f"{type(e).__name__}: {e}"
@@ -92,13 +114,15 @@ def run_direct(
         writer.close()
         summary = _finish(run, writer, strategy, seed, cells, death,
                           time.perf_counter() - t0, error)
-        finish_status(out, error)
+        if out is not None:
+            finish_status(out, error)
     return summary
 
 
 def finish_status(out: Path, error: str | None) -> None:
     """status.json at the end of a run: complete, or why not."""
-    status = "complete" if not error else ("interrupted" if error == "interrupted" else "failed")
+    status = ("complete" if not error else
+              "interrupted" if error in ("interrupted", "terminated") else "failed")
     set_status(out, status=status, error=error)
 
 
@@ -128,6 +152,9 @@ def _finish(run: DirectRun, writer: RunWriter, strategy: str, seed: int, cells: 
         summary["own_map"] = {"file": "map-own.png", "vehicle": worst}
         summary = writer.summary({k: v for k, v in summary.items()
                                   if k not in ("scenario", "steps_done", "final")})
+    if writer.out is None:
+        return summary
+    if isinstance(run, NetworkedRun):
         P, _, zeta = run.knowledge.maps_of(0, worst)
         plot_map(writer.out / "map-own.png", run.grid, s, P, zeta, run.is_target[0],
                  world.threats, [cells[worst]], [death[worst] is not None],
@@ -142,13 +169,9 @@ def _finish(run: DirectRun, writer: RunWriter, strategy: str, seed: int, cells: 
     return summary
 
 
-def write_open_loop_plan(scenario: Scenario, strategy: str, autopilot: str,
-                         formats: list[str], out: Path):
-    """``coopsearch plan``: the open-loop plan of a scenario as mission files in ``out``;
-    returns the plan and the files written."""
-    import numpy as np
-
-    from mission_ctrl.plans.files import write_text_atomic
+def open_loop_plan(scenario: Scenario, strategy: str) -> tuple[Any, Any]:
+    """The open-loop plan of a scenario (the planner with no sensing, from the prior maps
+    and the threats, known a priori) and the world whose threats it avoids."""
     from mission_ctrl.search.open_loop import plan_open_loop
     from mission_ctrl.search.seeding import tie_keys
 
@@ -158,10 +181,20 @@ def write_open_loop_plan(scenario: Scenario, strategy: str, autopilot: str,
     world = World.draw(scenario, seed, 0)  # the threats are known a priori; targets are not used
     plan = plan_open_loop(q.grid(), q.strategy_params(strategy), world.threat,
                           q.N, q.T_f, tie_keys(seed, 0, q.T_f, q.N), q.p0)
+    return plan, world
+
+
+def write_plan_files(scenario: Scenario, plan: Any, world: Any, autopilot: str,
+                     formats: list[str], out: Path) -> list[Path]:
+    """``coopsearch plan``'s folder: the open-loop ``plan`` as mission files in ``out``
+    (and config.toml, status.json); returns the mission files written."""
+    import numpy as np
+
+    q = scenario.search
     set_status(out, "plan", "running")
     write_text_atomic(out / "config.toml", scenario.to_toml())
     files = write_flown_paths(out, scenario, [list(plan.cells[:, i]) for i in range(q.N)],
                               np.zeros(q.cells, dtype=bool), world.threats, autopilot,
                               formats)
     set_status(out, status="complete")
-    return plan, files
+    return files

@@ -15,21 +15,21 @@ import hashlib
 import io
 import itertools
 import json
-import math
 import os
 import re
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from mission_ctrl.plans.files import write_text_atomic
 
 from .batch import METRICS, run_batch
-from .output import save_figure
+from .output import new_figure, save_figure
 from .scenario import Scenario, ScenarioError, from_dict, parse_values
+from .stats import half_width
 
 BLOCK = 50  # runs per task
 MAX_WORKERS = 1024  # worker processes on this machine (each holds a copy of the planner)
@@ -67,6 +67,27 @@ def parse_vary(specs: Sequence[str]) -> list[tuple[str, list]]:
             raise ScenarioError(f"--vary {key}: given twice")
         out.append((key, vals))
     return out
+
+
+def vary_from(vary: Mapping[str, Any] | Sequence[str]) -> list[tuple[str, list]]:
+    """Variations given as ``{"w_c": [0, 0.5, 1]}`` (or ``--vary`` strings), checked and
+    coerced exactly as ``--vary`` (the same errors)."""
+    if not isinstance(vary, Mapping):
+        return parse_vary(list(vary))
+    specs = []
+    for key, values in vary.items():
+        values = [values] if isinstance(values, (str, bytes)) or not isinstance(
+            values, Iterable) else list(values)
+        specs.append(f"{key}=" + ",".join(_value_text(v) for v in values))
+    return parse_vary(specs)
+
+
+def _value_text(v: Any) -> str:
+    """A value as TOML writes it (``inf``, ``true``, ``"euclidean"``)."""
+    import tomli_w
+
+    v = v.item() if hasattr(v, "item") else v  # a numpy scalar
+    return tomli_w.dumps({"v": v}).partition("=")[2].strip()
 
 
 @dataclass(frozen=True)
@@ -164,57 +185,95 @@ class Executor:
                 cluster.close()
 
 
+def run_tasks(base: Scenario, tasks: Sequence[Task], executor: Executor | None = None,
+              parts: Path | None = None,
+              on_task: Callable[[int, int], None] | None = None) -> dict[str, list[list]]:
+    """Every task's rows by :meth:`Task.key`; with ``parts``, each saved there as it
+    finishes and the ones already there read back instead of run again."""
+    results: dict[str, list[list]] = {}
+    todo = []
+    for t in tasks:
+        saved = parts / f"{t.key(base)}.json" if parts is not None else None
+        if saved is not None and saved.exists():
+            results[t.key(base)] = json.loads(saved.read_text())
+        else:
+            todo.append(t)
+    done = len(tasks) - len(todo)
+    if on_task:
+        on_task(done, len(tasks))
+    for task, rows in (executor or Executor()).map(run_task, base, todo):
+        if parts is not None:
+            _save_part(parts / f"{task.key(base)}.json", rows)
+        results[task.key(base)] = rows
+        done += 1
+        if on_task:
+            on_task(done, len(tasks))
+    return results
+
+
 def run_sweep(base: Scenario, vary: Sequence[tuple[str, list]], out: Path,
               executor: Executor | None = None, block: int = BLOCK,
               on_task: Callable[[int, int], None] | None = None) -> Path:
     """Run (or finish) a sweep in ``out``; returns the path of ``sweep.csv``."""
+    sweep_into(base, vary, plan_tasks(base, vary, block), out, executor, on_task)
+    return Path(out) / "sweep.csv"
+
+
+def sweep_into(base: Scenario, vary: Sequence[tuple[str, list]], tasks: Sequence[Task],
+               out: Path, executor: Executor | None = None,
+               on_task: Callable[[int, int], None] | None = None) -> dict[str, list[list]]:
+    """Run (or finish) the tasks of a sweep in ``out`` and write its ``sweep.csv``;
+    returns every task's rows (:func:`run_tasks`)."""
     out = Path(out)
     parts = out / "parts"
     parts.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "config.toml", base.to_toml())
     write_text_atomic(out / "vary.json", json.dumps([[k, v] for k, v in vary]))
-    tasks = plan_tasks(base, vary, block)
-    todo = [t for t in tasks if not (parts / f"{t.key(base)}.json").exists()]
-    done = len(tasks) - len(todo)
-    if on_task:
-        on_task(done, len(tasks))
-    for task, rows in (executor or Executor()).map(run_task, base, todo):
-        _save_part(parts / f"{task.key(base)}.json", rows)
-        done += 1
-        if on_task:
-            on_task(done, len(tasks))
-    return assemble(base, vary, out, tasks)
+    results = run_tasks(base, tasks, executor, parts, on_task)
+    write_text_atomic(out / "sweep.csv", sweep_csv(*sweep_table(base, vary, tasks, results)))
+    return results
+
+
+def sweep_table(base: Scenario, vary: Sequence[tuple[str, list]], tasks: Sequence[Task],
+                results: dict[str, list[list]]) -> tuple[list[str], list[list]]:
+    """sweep.csv's columns and rows (setting, strategy, run order), values unformatted."""
+    columns = ["setting", *(k for k, _ in vary), *SWEEP_COLUMNS_TAIL]
+    rows = []
+    for t in tasks:
+        vals = [v for _, v in t.setting.values]
+        for run, *metrics in results[t.key(base)]:
+            rows.append([t.setting.label, *vals, t.strategy, run, *metrics])
+    return columns, rows
+
+
+def sweep_csv(columns: Sequence[str], rows: Sequence[Sequence]) -> str:
+    """The text of sweep.csv: metrics to 10 significant digits."""
+    f = io.StringIO(newline="")
+    w = csv.writer(f)
+    w.writerow(columns)
+    n = len(SWEEP_COLUMNS_TAIL) - 2  # the metrics after strategy and run
+    for row in rows:
+        w.writerow([*row[:-n], *(f"{x:.10g}" for x in row[-n:])])
+    return f.getvalue()
 
 
 def assemble(base: Scenario, vary: Sequence[tuple[str, list]], out: Path,
              tasks: Sequence[Task]) -> Path:
     """sweep.csv from the saved parts, in a fixed order (setting, strategy, run)."""
-    keys = [k for k, _ in vary]
-    f = io.StringIO(newline="")
-    w = csv.writer(f)
-    w.writerow(["setting", *keys, *SWEEP_COLUMNS_TAIL])
-    for t in tasks:
-        rows = json.loads((out / "parts" / f"{t.key(base)}.json").read_text())
-        vals = [v for _, v in t.setting.values]
-        for run, *metrics in rows:
-            w.writerow([t.setting.label, *vals, t.strategy, run,
-                        *(f"{x:.10g}" for x in metrics)])
-    return write_text_atomic(out / "sweep.csv", f.getvalue())
+    results = {t.key(base): json.loads((out / "parts" / f"{t.key(base)}.json").read_text())
+               for t in tasks}
+    return write_text_atomic(out / "sweep.csv", sweep_csv(*sweep_table(base, vary, tasks, results)))
 
 
 def plot_sweep(csv_path: Path, png: Path) -> None:
-    """sweep.png: final found and uncertainty per setting and strategy, 95% intervals."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """sweep.png: final found and uncertainty per setting and strategy, 95% intervals
+    (Student's t)."""
     with open(csv_path) as f:
         rows = list(csv.DictReader(f))
     labels = list(dict.fromkeys(r["setting"] for r in rows))
     strategies = list(dict.fromkeys(r["strategy"] for r in rows))
-    fig, axes = plt.subplots(1, 2, figsize=(max(8, 1.1 * len(labels) + 4), 4.8),
-                             constrained_layout=True)
+    fig = new_figure((max(8, 1.1 * len(labels) + 4), 4.8), layout="constrained")
+    axes = fig.subplots(1, 2)
     width = 0.8 / max(len(strategies), 1)
     for ax, metric, name in ((axes[0], "found", "targets found at T_f"),
                              (axes[1], "uncertainty", "residual uncertainty U(T_f)")):
@@ -224,7 +283,7 @@ def plot_sweep(csv_path: Path, png: Path) -> None:
                 v = np.array([float(r[metric]) for r in rows
                               if r["setting"] == lab and r["strategy"] == strat])
                 means.append(v.mean())
-                halves.append(1.96 * v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else 0.0)
+                halves.append(half_width(v))
             x = np.arange(len(labels)) + (j - (len(strategies) - 1) / 2) * width
             ax.errorbar(x, means, yerr=halves, fmt="o", capsize=3, label=strat)
         ax.set_xticks(np.arange(len(labels)))
@@ -232,8 +291,5 @@ def plot_sweep(csv_path: Path, png: Path) -> None:
         ax.set_title(name)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("sweep: mean over paired runs, bars = 95% confidence interval")
-    try:
-        save_figure(fig, png, dpi=110)
-    finally:
-        plt.close(fig)
+    fig.suptitle("sweep: mean over paired runs, bars = 95% confidence interval (Student's t)")
+    save_figure(fig, png, dpi=110)

@@ -3,7 +3,7 @@
 One panel per measure (targets found and true confirmations, residual uncertainty U, UAVs
 alive, all at T_f), the varied key on the x axis, one line per setting of the other
 varied keys and strategy; bars are 95% confidence intervals of the mean over the paired
-runs. ``inf`` is drawn at the right end, one step beyond the largest finite value.
+runs (Student's t). ``inf`` is drawn at the right end, one step beyond the largest finite value.
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .output import save_figure
+from .output import new_figure, save_figure
+from .stats import half_width
 
 
 def _x(values: list[str]) -> tuple[dict[str, float], list[str]]:
@@ -31,11 +32,7 @@ def _x(values: list[str]) -> tuple[dict[str, float], list[str]]:
 
 
 def plot_against(csv_path: Path, key: str, png: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """sweep-KEY.png: each measure against ``key``, 95% intervals (Student's t)."""
     with open(csv_path) as f:
         rows = list(csv.DictReader(f))
     if not rows or key not in rows[0]:
@@ -46,7 +43,8 @@ def plot_against(csv_path: Path, key: str, png: Path) -> None:
     groups = list(dict.fromkeys((tuple(r[c] for c in fixed), r["strategy"]) for r in rows))
     panels = (("found", "targets found at T_f (dashed: true)"),
               ("uncertainty", "residual uncertainty U(T_f)"), ("alive", "UAVs alive at T_f"))
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), constrained_layout=True)
+    fig = new_figure((15, 4.8), layout="constrained")
+    axes = fig.subplots(1, 3)
     for n, (others, strategy) in enumerate(groups):
         mine = [r for r in rows if r["strategy"] == strategy
                 and tuple(r[c] for c in fixed) == others]
@@ -61,8 +59,7 @@ def plot_against(csv_path: Path, key: str, png: Path) -> None:
                     if vals.size:
                         xs.append(pos[v])
                         means.append(vals.mean())
-                        halves.append(1.96 * vals.std(ddof=1) / math.sqrt(vals.size)
-                                      if vals.size > 1 else 0.0)
+                        halves.append(half_width(vals))
                 ax.errorbar(xs, means, yerr=halves, fmt=style, capsize=3, color=f"C{n % 10}",
                             label=name if m == metric else None)
     for ax, (_, title) in zip(axes, panels):
@@ -72,8 +69,6 @@ def plot_against(csv_path: Path, key: str, png: Path) -> None:
         ax.set_title(title)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle(f"against {key}: mean over paired runs, bars = 95% confidence interval")
-    try:
-        save_figure(fig, png, dpi=110)
-    finally:
-        plt.close(fig)
+    fig.suptitle(f"against {key}: mean over paired runs, bars = 95% confidence interval "
+                 "(Student's t)")
+    save_figure(fig, png, dpi=110)

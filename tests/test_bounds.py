@@ -207,8 +207,9 @@ def test_option_types():
         with pytest.raises(argparse.ArgumentTypeError):
             path_arg(bad)
     assert endpoint("udpin:0.0.0.0:14550") == "udpin:0.0.0.0:14550"
-    with pytest.raises(argparse.ArgumentTypeError):
-        endpoint("tcp:1.2.3.4:5")
+    for bad in ("tcp:127.0.0.1:0", "carrier-pigeon:1", "/dev/ttyUSB0"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            endpoint(bad)
 
 
 def test_sweep_executor_bounds():

@@ -87,3 +87,75 @@ def test_cooperative_beats_greedy_beats_random_on_the_paper_preset():
         assert (
             res[better].metrics.uncertainty.mean(0)[tail] < res[worse].metrics.uncertainty.mean(0)[tail]
         ).all()
+
+
+# -- statistics: one sign convention for the paired t, Student's t for the intervals -------
+
+def _result(name, **final):
+    """A StrategyResult whose runs end with these final values (other steps zero)."""
+    from sim_bridge.batch import RunMetrics
+    from sim_bridge.experiment import StrategyResult
+
+    n = len(next(iter(final.values())))
+    arrays = {m: np.zeros((n, 2)) for m in ("found", "true", "false", "uncertainty", "alive")}
+    for m, v in final.items():
+        arrays[m][:, -1] = v
+    return StrategyResult(name, RunMetrics(runs=np.arange(n), **arrays))
+
+
+def test_every_paired_t_statistic_is_first_minus_second():
+    a = _result("cooperative", found=[9, 8, 10, 9], uncertainty=[0.30, 0.35, 0.32, 0.31])
+    b = _result("greedy", found=[5, 6, 4, 6], uncertainty=[0.60, 0.58, 0.65, 0.61])
+    f = paired_comparison(a, b, "found")
+    assert f["mean"] == pytest.approx(3.75) and f["t"] > 0 and (f["wins"], f["losses"]) == (4, 0)
+    u = paired_comparison(a, b, "uncertainty")
+    assert u["mean"] < 0 and u["t"] < 0  # cooperative leaves less uncertainty: negative
+    d = np.array([0.30, 0.35, 0.32, 0.31]) - np.array([0.60, 0.58, 0.65, 0.61])
+    assert u["t"] == pytest.approx(d.mean() / (d.std(ddof=1) / 2))
+    swapped = paired_comparison(b, a, "uncertainty")
+    assert swapped["t"] == pytest.approx(-u["t"]) and swapped["mean"] == pytest.approx(-u["mean"])
+    same = paired_comparison(a, _result("x", found=[8, 7, 9, 8]), "found")
+    assert same["t"] == np.inf and same["se"] == 0  # every difference +1
+    assert paired_comparison(_result("x", found=[8, 7, 9, 8]), a, "found")["t"] == -np.inf
+
+
+def test_the_report_prints_each_difference_with_the_sign_of_its_t():
+    from sim_bridge.experiment import comparisons, report
+
+    a = _result("cooperative", found=[9, 8, 10, 9], uncertainty=[0.30, 0.35, 0.32, 0.31])
+    b = _result("greedy", found=[5, 6, 4, 6], uncertainty=[0.60, 0.58, 0.65, 0.61])
+    s = sc.apply_sets(sc.preset("paper"), ["runs=4", "T_f=1", "strategies=cooperative,greedy"])
+    [line] = [ln for ln in report(s, [a, b], 0.0).splitlines() if "cooperative - greedy" in ln]
+    u = paired_comparison(a, b, "uncertainty")
+    assert f"uncertainty {u['mean']:+.4f} (t = {u['t']:+.1f})" in line
+    assert u["mean"] < 0 and "(t = -" in line.split("uncertainty")[1]
+    assert "found +3.75 (t = +" in line
+    rows = {(r["first"], r["second"], r["metric"]): r for r in comparisons([a, b])}
+    assert rows["cooperative", "greedy", "uncertainty"]["t"] == pytest.approx(u["t"])
+
+
+def test_student_t_quantiles_match_the_tables():
+    from sim_bridge.stats import t_quantile
+
+    for df, want in ((1, 12.706205), (2, 4.302653), (9, 2.262157), (30, 2.042272),
+                     (200, 1.971896), (10**6, 1.959966)):
+        assert t_quantile(0.975, df) == pytest.approx(want, abs=5e-7), df
+    assert t_quantile(0.995, 3) == pytest.approx(5.840909, abs=5e-7)
+    assert t_quantile(0.025, 9) == pytest.approx(-2.262157, abs=5e-7)
+    assert t_quantile(0.5, 7) == 0.0
+    with pytest.raises(ValueError):
+        t_quantile(1.0, 3)
+
+
+def test_confidence_intervals_use_student_t_with_n_minus_1_degrees_of_freedom():
+    from sim_bridge.experiment import final_table
+    from sim_bridge.stats import half_width
+
+    x = np.array([3.0, 5, 4, 6, 2, 5, 4, 7, 3, 5])
+    assert half_width(x) == pytest.approx(2.262157 * x.std(ddof=1) / np.sqrt(10), rel=1e-6)
+    assert half_width(x[:1]) == 0.0
+    a = np.stack([x, 2 * x], axis=1)
+    assert half_width(a, axis=0) == pytest.approx([half_width(x), half_width(2 * x)])
+    r = _result("cooperative", found=x, uncertainty=x / 10)
+    line = final_table([r]).splitlines()[-1]
+    assert f"±{half_width(x):5.2f}" in line and f"±{half_width(x / 10):6.4f}" in line

@@ -54,3 +54,84 @@ def test_run_refuses_bad_input_before_writing(tmp_path):
         )
         assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
         assert not (tmp_path / "x").exists()
+
+
+def _rows(path):
+    try:
+        return path.read_bytes().count(b"\n") - 1
+    except OSError:
+        return 0
+
+
+def _terminate_when_flying(args, out, rows=5, timeout=120):
+    """Start ``coopsearch run ARGS --out OUT``, SIGTERM it once run.csv has ``rows`` rows."""
+    import os
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "sim_bridge.cli", "run", *args, "--out",
+                             str(out), "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + timeout
+        while _rows(out / "run.csv") < rows:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the run did not start"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+    return proc.returncode, err
+
+
+def test_sigterm_stops_a_direct_run_like_ctrl_c_and_says_terminated(tmp_path):
+    out = tmp_path / "run"
+    code, err = _terminate_when_flying(["--steps", "50000"], out)
+    assert code == 143 and "terminated" in err and "Traceback" not in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["error"] == "terminated" and 5 <= summary["steps_done"] < 50000
+    status = json.loads((out / "status.json").read_text())
+    assert status["status"] == "interrupted" and status["error"] == "terminated"
+    assert _rows(out / "run.csv") == summary["steps_done"] + 1
+
+
+def test_sigterm_stops_a_mavlink_run_like_ctrl_c_and_says_terminated(tmp_path):
+    out = tmp_path / "mav"
+    code, err = _terminate_when_flying(["--transport", "mavlink", "--steps", "250"], out)
+    assert code == 143 and "Traceback" not in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["error"] == "terminated" and summary["steps_done"] < 250
+    status = json.loads((out / "status.json").read_text())
+    assert status["status"] == "interrupted" and status["error"] == "terminated"
+    assert (out / "vehicle-1.plan").exists()  # the flown paths are kept, as on Ctrl-C
+
+
+def test_a_refused_endpoint_leaves_no_folder_behind(tmp_path):
+    args = [sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
+            "--connect", "udpin:999.1.1.1:1", "--out"]
+    r = subprocess.run([*args, str(tmp_path / "x")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert not (tmp_path / "x").exists()
+    (tmp_path / "mine").mkdir()  # a folder of the user's keeps what it held, and only that
+    (tmp_path / "mine" / "notes.txt").write_text("x")
+    r = subprocess.run([*args, str(tmp_path / "mine")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["notes.txt"]
+
+
+def test_only_a_folder_with_nothing_flown_is_discarded(tmp_path):
+    from sim_bridge.folders import discard_unstarted
+    from sim_bridge.output import RunWriter
+
+    s = sc.preset("paper")
+    for rows, created in ((0, True), (1, True), (0, False)):
+        out = tmp_path / f"r{rows}{created}"
+        w = RunWriter(out, s)
+        for t in range(rows):
+            w.row(t, {k: [0] for k in RUN_COLUMNS[1:]})
+        w.close()
+        assert discard_unstarted(out, created) == (rows == 0)
+        assert out.exists() == (rows > 0 or not created)

@@ -152,3 +152,68 @@ def test_every_scenario_key_belongs_to_exactly_one_part():
         owned = {k for k, owner in sc.KEYS if owner == part}
         assert owned == {f.name for f in fields(cls)}, part
     assert list(sc.Scenario().to_dict()) == keys
+
+
+def test_version_comes_from_the_package_metadata():
+    from importlib.metadata import version
+
+    r = run_cli("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"coopsearch {version('coopsearch')}"
+
+
+def test_scenario_list_names_every_preset_with_a_line_of_description(tmp_path):
+    r = run_cli("scenario", "--list", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert [ln.split()[0] for ln in lines] == sc.presets()
+    assert all(len(ln.split(None, 1)) == 2 for ln in lines)  # a description after each name
+    assert "Section V" in lines[sc.presets().index("paper")]
+    r = run_cli("scenario", "--list", "--set", "T=4")
+    assert r.returncode == 2 and "--list" in r.stderr
+
+
+def _options():
+    """(command, option, action) of every option of every coopsearch subcommand."""
+    import argparse
+
+    from sim_bridge.cli import build_parser
+    from sim_bridge.cli_help import parsers
+
+    for p in parsers(build_parser()):
+        for a in p._actions:
+            if a.option_strings and a.help is not argparse.SUPPRESS:
+                yield p.prog, a.option_strings[-1], a
+
+
+def test_every_option_has_help_and_shows_its_default():
+    from sim_bridge.cli_help import default_text
+
+    seen = 0
+    for prog, option, action in _options():
+        seen += 1
+        assert action.help and action.help.strip(), (prog, option)
+        if option in ("--help", "--version"):
+            continue
+        assert default_text(action) or "default" in action.help.lower(), (prog, option)
+    assert seen > 60
+    def shown(*argv):
+        return " ".join(run_cli(*argv, "--help").stdout.split())
+
+    assert "(default: all cores; 1: none)" in shown("sweep") and "(required)" in shown("sweep")
+    assert "(default: off)" in shown("experiment")
+    assert "(default: 10.0)" in shown("upload")  # the ground's options too
+
+
+def test_every_autopilot_option_defaults_to_ardupilot():
+    defaults = {(prog, a.default) for prog, option, a in _options() if option == "--autopilot"}
+    assert {p.split()[-1] for p, _ in defaults} == {"run", "demo", "plan"}
+    assert {d for _, d in defaults} == {"ardupilot"}
+
+
+def test_a_subcommand_alone_parses_as_with_every_subcommand():
+    from sim_bridge.cli import build_parser
+
+    argv = ["run", "--seed", "3", "--transport", "mavlink", "--loss", "0.1", "--out", "x"]
+    full, alone = build_parser().parse_args(argv), build_parser("run").parse_args(argv)
+    assert {k: v for k, v in vars(full).items() if k != "func"} == \
+        {k: v for k, v in vars(alone).items() if k != "func"}

@@ -143,3 +143,23 @@ def test_a_sweep_plots_its_measures_against_a_varied_key_and_refuses_another(tmp
     r = subprocess.run([*args, str(tmp_path / "b"), "--plot", "T"], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 2 and "--plot" in r.stderr and not (tmp_path / "b" / "sweep.csv").exists()
+
+
+def test_variations_given_as_a_mapping_are_read_as_vary_strings():
+    assert sw.vary_from({"w_c": [0, 0.5, 1], "T": (2, 3)}) == sw.parse_vary(["w_c=0,0.5,1", "T=2,3"])
+    assert sw.vary_from({"comm_range": [1, float("inf")], "attack_metric": "euclidean"}) == \
+        sw.parse_vary(["comm_range=1,inf", "attack_metric=euclidean"])
+    assert sw.vary_from(["w_c=0,1"]) == [("w_c", [0.0, 1.0])]
+    for bad, words in (({"seed": [1, 2]}, "--vary seed: not a parameter"),
+                       ({"w_x": [1]}, "w_x: unknown field"), ({"T": []}, "expected key=v1")):
+        with pytest.raises(sc.ScenarioError, match=words):
+            sw.vary_from(bad)
+
+
+def test_a_sweep_in_memory_gives_the_rows_of_its_csv(tmp_path):
+    tasks = sw.plan_tasks(base(), VARY, block=5)
+    results = sw.run_tasks(base(), tasks, sw.Executor("serial"))
+    columns, rows = sw.sweep_table(base(), VARY, tasks, results)
+    path = sw.run_sweep(base(), VARY, tmp_path, sw.Executor("serial"), block=5)
+    assert sw.sweep_csv(columns, rows) == path.read_bytes().decode()
+    assert not (tmp_path / "elsewhere").exists()

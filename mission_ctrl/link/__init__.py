@@ -1,6 +1,7 @@
 """MAVLink to a team of vehicles, one module per microservice.
 
-- :mod:`.transport`: UDP endpoints (``udpin:``/``udpout:``), per-peer parsing, counters;
+- :mod:`.endpoints`, :mod:`.transport`: every pymavlink and MAVSDK connection form (UDP,
+  TCP client and server, serial), per-peer parsing, routes by system id, counters;
 - :mod:`.ground`: :class:`GroundLink`, the receive loop, vehicles' states, scans;
 - :mod:`.heartbeat`: who is there, in what state;
 - :mod:`.liveness`: who is lost and why (termination, silence, no progress): one policy;

@@ -1,10 +1,13 @@
-"""UDP endpoints of the ground side, in pymavlink connection-string form.
+"""The ground side's endpoints together: receive from any, send where each system is.
 
-``udpin:HOST:PORT`` listens (vehicles send to it; one port may serve many vehicles, which
-are told apart by system id and answered at their own address); ``udpout:HOST:PORT``
-sends first to a vehicle that listens. Each peer address gets its own MAVLink parser, so
-interleaved streams never corrupt one another. Bytes that do not parse are counted, never
-fatal.
+Endpoints (:mod:`.endpoints`) take every connection string form: UDP (``udpin:HOST:PORT``
+listens, and one port may serve many vehicles, told apart by system id and answered at
+their own address; ``udpout:HOST:PORT`` sends first to a vehicle that listens), TCP
+(``tcp:`` connects to a server such as ArduPilot SITL, ``tcpin:`` is the server), serial
+devices and MAVSDK URLs. One endpoint, even one TCP connection, may carry several systems
+(behind MAVProxy or mavlink-router). Each peer address gets its own MAVLink parser, so
+interleaved streams never corrupt one another; a byte stream keeps a partial frame until
+the rest arrives. Bytes that do not parse are counted, never fatal.
 
 Who may speak for a system:
 
@@ -17,10 +20,10 @@ Who may speak for a system:
   first heard at) is its identity. A frame claiming that system from any other address
   is dropped and counted (``spoofed``) while the route is alive; only after the route has
   been silent for longer than ``route_timeout`` (the heartbeat timeout: the vehicle is
-  lost by then anyway) is the system re-learned at the new address. A forged frame
-  cannot win while the real vehicle keeps talking; what first speaks for a system id
-  holds it, so a forger who speaks first or outlasts a silence does win: only a key
-  closes that.
+  lost by then anyway), or once the TCP connection it was heard on has closed, is the
+  system re-learned at the new address. A forged frame cannot win while the real vehicle
+  keeps talking; what first speaks for a system id holds it, so a forger who speaks first
+  or outlasts a silence does win: only a key closes that.
 
 A watching ground station (``forward``) is not a vehicle and the ground does not check
 it: it is the operator's, reached as configured. The vehicles' frames that passed these
@@ -34,36 +37,21 @@ from __future__ import annotations
 
 import math
 import select
-import socket
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator
 
 from coopsearch_dialect import mavlink
 
+from .endpoints import Addr, Endpoint, EndpointError, parse_endpoint
 from .liveness import HEARTBEAT_TIMEOUT
 from .signing import SignedParser, new_signing_state, rejected_for_signature, sign_outgoing, stamp
 
 GCS_SYSID = 255
 GCS_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
 
-
-class EndpointError(ValueError):
-    """A connection string that cannot be opened."""
-
-
-def parse_endpoint(spec: str) -> tuple[str, str, int]:
-    """``udpin:HOST:PORT`` / ``udpout:HOST:PORT`` -> (kind, host, port)."""
-    kind, _, rest = spec.partition(":")
-    host, _, port = rest.rpartition(":")
-    if kind not in ("udpin", "udpout") or not host or not port.isdigit():
-        raise EndpointError(
-            f"endpoint {spec!r}: expected udpin:HOST:PORT or udpout:HOST:PORT"
-        )
-    p = int(port)
-    if not 0 <= p <= 65535:
-        raise EndpointError(f"endpoint {spec!r}: port must be in 0..65535")
-    return kind, host, p
+__all__ = ["GCS_COMPID", "GCS_SYSID", "Endpoint", "EndpointError", "LinkCounters", "Transport",
+           "parse_endpoint"]
 
 
 @dataclass
@@ -80,48 +68,6 @@ class LinkCounters:
     bad_signature: int = 0  # with a key: frames not signed with the key, dropped
     replayed: int = 0  # with a key: signed frames seen before (or a minute old), dropped
     spoofed: int = 0  # without a key: frames claiming a system from another address, dropped
-
-
-@dataclass
-class Endpoint:
-    """One UDP socket with per-peer parsers."""
-
-    spec: str
-    sock: socket.socket
-    peer: tuple[str, int] | None = None  # fixed peer for udpout
-    parsers: dict[tuple[str, int], Any] = field(default_factory=dict)
-
-    @classmethod
-    def open(cls, spec: str) -> Endpoint:
-        kind, host, port = parse_endpoint(spec)
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.setblocking(False)
-        try:
-            if kind == "udpin":
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-                sock.bind((host, port))
-                return cls(spec, sock)
-            addr = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4]
-            sock.bind(("127.0.0.1" if addr[0].startswith("127.") else "0.0.0.0", 0))
-            return cls(spec, sock, peer=(addr[0], addr[1]))
-        except OSError as e:
-            sock.close()
-            raise EndpointError(f"endpoint {spec!r}: {e.strerror or e}") from None
-
-    @property
-    def local_port(self) -> int:
-        return self.sock.getsockname()[1]
-
-    def parser(self, addr: tuple[str, int], make: Callable[[], Any] | None = None) -> Any:
-        """The parser of peer ``addr`` (made by ``make``, default: unsigned pymavlink)."""
-        p = self.parsers.get(addr)
-        if p is None:
-            p = self.parsers[addr] = make() if make is not None else mavlink.MAVLink(None)
-            p.robust_parsing = True
-        return p
-
-    def close(self) -> None:
-        self.sock.close()
 
 
 def _reset(parser: Any) -> None:
@@ -161,7 +107,7 @@ class Transport:
             self._rx_signing = new_signing_state(signing_key)
         self.clock = clock
         self.route_timeout = route_timeout
-        self.routes: dict[int, tuple[Endpoint, tuple[str, int]]] = {}
+        self.routes: dict[int, tuple[Endpoint, Addr]] = {}
         self.route_heard: dict[int, float] = {}  # clock of the last frame accepted per system
         self.counters = LinkCounters()
         # frames of the watching ground station this side consumes itself (not passed down)
@@ -173,7 +119,7 @@ class Transport:
 
     def fileno_map(self) -> dict[int, Endpoint]:
         eps = self.endpoints + ([self.forward] if self.forward else [])
-        return {ep.sock.fileno(): ep for ep in eps}
+        return {fd: ep for ep in eps for fd in ep.fds()}
 
     def _forward_up(self, m: Any) -> None:
         """A vehicle's frame, unchanged, to the ground station watching (if any)."""
@@ -182,14 +128,15 @@ class Transport:
     def send_up(self, data: bytes) -> bool:
         """Frames of our own (already packed) to the ground station watching, if any."""
         fw = self.forward
-        if fw is None or fw.peer is None and not fw.parsers:
-            return False
-        try:
-            fw.sock.sendto(data, fw.peer or next(iter(fw.parsers)))
-            return True
-        except OSError:
-            self.counters.send_errors += 1
-            return False
+        addrs = [] if fw is None else fw.default_peers() or list(fw.parsers)[:1]
+        ok = False
+        for addr in addrs:  # the station configured, or the first heard at a listening one
+            try:
+                fw.send_to(data, addr)  # type: ignore[union-attr]
+                ok = True
+            except OSError:
+                self.counters.send_errors += 1
+        return ok
 
     def _forward_down(self, m: Any) -> None:
         """A ground station's frame to the vehicle it addresses (or to all)."""
@@ -199,7 +146,7 @@ class Transport:
             list(self.routes.values()) if target == 0 else [])
         for ep, addr in routes:
             try:
-                ep.sock.sendto(buf, addr)
+                ep.send_to(buf, addr)
             except OSError:
                 self.counters.send_errors += 1
 
@@ -210,16 +157,13 @@ class Transport:
             return None
         return lambda: SignedParser(self._rx_signing, self.counters)
 
-    def _datagrams(self, ep: Endpoint) -> Iterator[tuple[tuple[str, int], list[Any]]]:
-        """(address, messages) of every datagram waiting on ``ep``."""
+    def _datagrams(self, ep: Endpoint, fd: int) -> Iterator[tuple[Addr, list[Any]]]:
+        """(address, messages) of every datagram (or stream frame) waiting on ``fd``."""
         make = self._make_parser(ep)
-        while True:
-            try:
-                data, addr = ep.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:  # e.g. ICMP port unreachable reported on a udpout socket
-                return
+        for addr, data in ep.read(fd):
+            if not data:  # a stream that ended: its partial frame goes with it
+                ep.parsers.pop(addr, None)
+                continue
             try:
                 msgs = ep.parser(addr, make).parse_buffer(data) or []
             except Exception:  # a parser that chokes on garbage: drop, count, go on
@@ -228,7 +172,8 @@ class Transport:
                 continue
             p = ep.parsers.get(addr)
             if p is not None and p.buf_index < len(p.buf):
-                # a frame never spans datagrams: what is left is a truncated frame
+                # a frame never spans datagrams (nor the frames cut from a stream): what is
+                # left is a truncated frame
                 self.counters.bad_data += 1
                 _reset(p)
             yield addr, msgs
@@ -241,11 +186,11 @@ class Transport:
         now = self.clock() if ready else 0.0
         for fd in ready:
             ep = fds[fd]
-            for addr, msgs in self._datagrams(ep):
+            for addr, msgs in self._datagrams(ep, fd):
                 out += [m for m in msgs if self._accept(ep, addr, m, now)]
         return out
 
-    def _accept(self, ep: Endpoint, addr: tuple[str, int], m: Any, now: float) -> bool:
+    def _accept(self, ep: Endpoint, addr: Addr, m: Any, now: float) -> bool:
         """Whether a parsed message is handed on (counting, forwarding what is not)."""
         if m.get_type() == "BAD_DATA":
             if not rejected_for_signature(m):  # a refused signature is counted already
@@ -263,12 +208,12 @@ class Transport:
         self._forward_up(m)
         return True
 
-    def _route_holds(self, sysid: int, ep: Endpoint, addr: tuple[str, int], now: float) -> bool:
+    def _route_holds(self, sysid: int, ep: Endpoint, addr: Addr, now: float) -> bool:
         """Whether a frame of ``sysid`` from (``ep``, ``addr``) may speak for it; if so, that
         is its route from now on."""
         route = self.routes.get(sysid)
         if route is not None and not (route[0] is ep and route[1] == addr) \
-                and self.signing_key is None \
+                and self.signing_key is None and route[0].reaches(route[1]) \
                 and now - self.route_heard.get(sysid, -math.inf) <= self.route_timeout:
             return False  # another address while the route is alive: not that system
         self.routes[sysid] = (ep, addr)
@@ -276,21 +221,22 @@ class Transport:
         return True
 
     def send(self, msg: Any, sysid: int | None = None) -> bool:
-        """Send to system ``sysid`` where it was last heard (or every udpout peer)."""
+        """Send to system ``sysid`` where it was last heard (or every endpoint's default peers:
+        a udpout peer, a TCP server, a serial device, a TCP server's clients)."""
         stamp(self.encoder)
         buf = msg.pack(self.encoder)
         self.encoder.seq = (self.encoder.seq + 1) % 256
-        targets: list[tuple[Endpoint, tuple[str, int]]] = []
+        targets: list[tuple[Endpoint, Addr]] = []
         if sysid is not None and sysid in self.routes:
             targets.append(self.routes[sysid])
         else:
-            targets += [(ep, ep.peer) for ep in self.endpoints if ep.peer is not None]
+            targets += [(ep, a) for ep in self.endpoints for a in ep.default_peers()]
             if sysid is None:  # broadcast: also every peer ever heard
                 targets += [r for r in self.routes.values() if r not in targets]
         ok = False
         for ep, addr in targets:
             try:
-                ep.sock.sendto(buf, addr)
+                ep.send_to(buf, addr)
                 self.counters.sent += 1
                 ok = True
             except OSError:

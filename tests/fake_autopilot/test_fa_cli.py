@@ -18,7 +18,7 @@ CMD = [sys.executable, "-m", "fake_autopilot.cli"]
     (["--sysid", "0"], "sysid"),
     (["--sysid", "250", "--count", "10"], "sysid"),
     (["--autopilot", "inav"], "autopilot"),
-    (["--connect", "tcp:127.0.0.1:5760"], "endpoint"),
+    (["--connect", "tcp:127.0.0.1:0"], "endpoint"),
     (["--home", "91,8,400"], "home"),
     (["--loss", "1.5"], "probability"),
     (["--speedup", "-1"], "speedup"),

@@ -293,10 +293,10 @@ def test_initial_parameter_values_act_as_a_param_set_would(ground, make_vehicle,
 @pytest.mark.parametrize("args, needle", [
     (["--param", "NO_SUCH_PARAM=1"], "unknown parameter"),
     (["--autopilot", "ardupilot", "--param", "FS_GCS_ENABLE=often"], "not a number"),
-    (["--param", "COM_DL_LOS_T=1"], "COM_DL_LOS_T must be in [5, 300]"),
-    (["--param", "NAV_DLL_ACT=1.5"], "integer"),
-    (["--param", "NAV_DLL_ACT"], "NAME=VALUE"),
-    (["--param", "FS_GCS_ENABLE=0"], "unknown parameter"),  # an ArduPilot name on PX4
+    (["--autopilot", "px4", "--param", "COM_DL_LOS_T=1"], "COM_DL_LOS_T must be in [5, 300]"),
+    (["--autopilot", "px4", "--param", "NAV_DLL_ACT=1.5"], "integer"),
+    (["--autopilot", "px4", "--param", "NAV_DLL_ACT"], "NAME=VALUE"),
+    (["--autopilot", "px4", "--param", "FS_GCS_ENABLE=0"], "unknown parameter"),  # ArduPilot's
 ])
 def test_cli_bad_param_exits_2_with_one_line(args, needle):
     r = subprocess.run(CLI + args, capture_output=True, text=True, timeout=30)

@@ -109,6 +109,6 @@ def test_invalid_configs_are_refused():
     for bad in (dict(sysid=0), dict(autopilot="inav"), dict(vehicle="rover"), dict(home=(95.0, 0.0, 0.0))):
         with pytest.raises(ValueError):
             VehicleConfig(**bad).validate()
-    for bad in ("tcp:127.0.0.1:5760", "udpout:127.0.0.1:0", "udpin:127.0.0.1:x"):
+    for bad in ("tcp:127.0.0.1:0", "udpout:127.0.0.1:0", "udpin:127.0.0.1:x"):
         with pytest.raises(ValueError):
             parse_endpoint(bad)
