@@ -150,6 +150,17 @@ def check_writable_folder(folder: Path, option: str) -> None:
         raise CliError(f"{option} {folder}: cannot write there ({e.strerror or e})") from None
 
 
+def _fence_words(sysid: int, plan, fence: bool) -> str:
+    """What became of the plan's geofence and rally points, in one line."""
+    n_fence, n_rally = len(plan.fence_items()), len(plan.rally_points)
+    if fence:
+        return f"vehicle {sysid}: {n_fence} geofence items and {n_rally} rally points accepted"
+    if n_fence or n_rally:
+        return (f"vehicle {sysid}: the plan's geofence ({n_fence} items) and {n_rally} rally "
+                "points were not sent (--fence sends them; a real autopilot enforces a fence)")
+    return f"vehicle {sysid}: the plan has no geofence or rally points"
+
+
 def cmd_upload(args: argparse.Namespace) -> int:
     from .plans import PlanFormatError, read_mission_file
     from .plans.transfer import differences, download, upload
@@ -167,6 +178,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
         with _vehicle_link(args) as link:
             sent = upload(link, args.sysid, plan, fence=args.fence)
             print(f"vehicle {args.sysid}: {len(sent)} items accepted")
+            print(_fence_words(args.sysid, plan, args.fence))
             with_home = link.vehicles[args.sysid].flavour.item0_is_home
             back = download(link, args.sysid).vehicle_items(with_home)
             diff = differences(sent, back, with_home)
@@ -192,12 +204,14 @@ def cmd_download(args: argparse.Namespace) -> int:
     check_writable_folder(args.out.parent, "--out")
     try:
         with _vehicle_link(args) as link:
-            plan = download(link, args.sysid)
+            plan = download(link, args.sysid, fence=args.fence)
     except LinkError as e:
         raise TransferFailed(f"download from vehicle {args.sysid} failed: {e}; nothing was "
                              f"flown and {args.out} was not written") from None
     write_mission_file(plan, args.out)
-    print(f"vehicle {args.sysid}: {len(plan.items)} items written to {args.out}")
+    extra = (f", {len(plan.fence_items())} geofence items and {len(plan.rally_points)} rally "
+             "points" if args.fence else " (no geofence: --fence fetches it)")
+    print(f"vehicle {args.sysid}: {len(plan.items)} items{extra} written to {args.out}")
     return 0
 
 
@@ -222,6 +236,9 @@ def add_ground_commands(sub: argparse._SubParsersAction) -> None:
             p.set_defaults(func=cmd_upload)
         else:
             p.add_argument("--out", type=path_arg, required=True, help=".plan or .waypoints file")
+            p.add_argument("--fence", action="store_true",
+                           help="also fetch the vehicle's geofence and rally points (into a "
+                           ".plan file; a .waypoints file holds the mission only)")
             p.set_defaults(func=cmd_download)
 
 

@@ -145,3 +145,29 @@ def test_download_refuses_a_file_that_holds_no_mission_before_connecting(tmp_pat
         r = cli("download", "--connect", f"udpin:127.0.0.1:{free_port()}", "--sysid", "9",
                 "--timeout", "30", "--out", str(tmp_path / name), timeout=20)
         assert r.returncode == 2 and words in r.stderr and name in r.stderr
+
+
+@pytest.mark.parametrize("vehicle", ["ardupilot", "px4"], indirect=True)
+def test_the_geofence_goes_up_with_fence_and_comes_back_with_fence(tmp_path, vehicle):
+    port, sysid = vehicle
+    r = cli("plan", "--seed", "2", "--set", "T_f=10", "--out", str(tmp_path / "p"))
+    assert r.returncode == 0, r.stderr
+    src = tmp_path / "p" / "vehicle-1.plan"
+    sent = read_plan(src)
+    assert sent.polygons and len(sent.polygons) > 1  # the area and the threats' regions
+    link = ["--connect", f"udpin:127.0.0.1:{port}", "--sysid", str(sysid)]
+    r = cli("upload", *link, str(src))
+    assert r.returncode == 0 and "were not sent (--fence sends them" in r.stdout, r.stdout
+    r = cli("upload", *link, str(src), "--fence")
+    n = len(sent.fence_items())
+    assert r.returncode == 0 and f"{n} geofence items and 0 rally points accepted" in r.stdout
+    r = cli("download", *link, "--out", str(tmp_path / "plain.plan"))
+    assert r.returncode == 0 and "no geofence: --fence fetches it" in r.stdout
+    assert read_plan(tmp_path / "plain.plan").polygons == []
+    r = cli("download", *link, "--fence", "--out", str(tmp_path / "back.plan"))
+    assert r.returncode == 0 and f"{n} geofence items" in r.stdout, r.stdout + r.stderr
+    back = read_plan(tmp_path / "back.plan")
+    assert len(back.polygons) == len(sent.polygons)
+    for a, b in zip(sent.polygons, back.polygons):
+        assert a.inclusion == b.inclusion and len(a.vertices) == len(b.vertices)
+        assert np.allclose(np.array(a.vertices), np.array(b.vertices), atol=1e-7)

@@ -99,10 +99,15 @@ def download_items(link: GroundLink, sysid: int, mission_type: int = 0, timeout:
     return run_transfer(link, lambda: DownloadTx(sysid, mission_type), timeout)
 
 
-def download(link: GroundLink, sysid: int, timeout: float = 60.0, **plan_kwargs) -> Plan:
-    """Read the vehicle's mission back as a plan."""
+def download(link: GroundLink, sysid: int, timeout: float = 60.0, fence: bool = False,
+             **plan_kwargs) -> Plan:
+    """Read the vehicle's mission back as a plan (with ``fence``, its geofence and rally
+    points too)."""
     with_home = vehicle_uses_home(link, sysid)
     items = from_wire(download_items(link, sysid, timeout=timeout))
+    if fence:
+        plan_kwargs.setdefault("fence", from_wire(download_items(link, sysid, FENCE, timeout)))
+        plan_kwargs.setdefault("rally", from_wire(download_items(link, sysid, RALLY, timeout)))
     v = link.vehicles[sysid]
     if v.vehicle_type is not None:
         plan_kwargs.setdefault("vehicle_type", v.vehicle_type)
