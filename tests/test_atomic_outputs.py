@@ -95,7 +95,7 @@ DELAYS = sorted(_rng.uniform(0.3, 2.4) for _ in range(4))
 @pytest.mark.parametrize("kind", ["run", "experiment"])
 def test_a_kill_at_any_moment_leaves_whole_files_and_an_incomplete_marker(tmp_path, kind):
     args = (["run", "--steps", "3000", "-q"] if kind == "run"
-            else ["experiment", "--runs", "30", "--set", "T_f=200", "-q"])
+            else ["experiment", "--runs", "200", "--set", "T_f=250", "-q"])  # ~2 s of work
     seen = set()
     for i, delay in enumerate(DELAYS):
         out = tmp_path / f"{kind}-{i}"

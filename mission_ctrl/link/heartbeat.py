@@ -15,7 +15,8 @@ from coopsearch_dialect import mavlink
 from .flavours import Flavour, flavour_of
 from .liveness import HEARTBEAT_TIMEOUT, Loss
 
-GCS_HEARTBEAT_PERIOD = 1.0  # s
+GCS_HEARTBEAT_PERIOD = 0.5  # s: twice a second, so that at 50% loss each way a vehicle
+# still hears one in 20 tries before its link-loss failsafe (10 s) gives up on its ground
 __all__ = ["GCS_HEARTBEAT_PERIOD", "HEARTBEAT_TIMEOUT", "VehicleState", "gcs_heartbeat",
            "says_terminated", "update_state"]
 
