@@ -162,13 +162,15 @@ def test_an_open_team_takes_vehicles_by_their_heartbeat_but_not_ground_stations(
         assert link.counters.unknown_system == 2
 
 
-def test_the_ground_sends_its_heartbeat_once_a_second():
+def test_the_ground_sends_its_heartbeat_twice_a_second():
     clock = FakeClock(100.0)
     with fake_link(clock=clock) as (link, fake):
         for _ in range(40):
             link.pump(0.1)  # 100.1 .. 104.0
         beats = fake.sent_of("HEARTBEAT")
-        assert len(beats) == 4  # 100.1, 101.1, 102.1, 103.1
+        # from 100.1 every 0.5 s, on the first pump at or after it (the clock moves 0.1 s a
+        # pump, so rounding may push one beat a pump later): 7 or 8 beats in 3.9 s
+        assert len(beats) in (7, 8), len(beats)
         assert all(m.type == mavlink.MAV_TYPE_GCS for m in beats)
         assert all(s is None for m, s in fake.sent if m.get_type() == "HEARTBEAT")
 

@@ -1,8 +1,9 @@
 """The heartbeat service (ground side): who is there, and in what state.
 
 Each vehicle's messages are folded into its :class:`VehicleState`; whether it is lost is
-decided by :mod:`.liveness`. The ground sends its own GCS heartbeat once a second, as
-ground stations do.
+decided by :mod:`.liveness`. The ground sends its own GCS heartbeat twice a second (ground
+stations send one a second; twice keeps a lossy link clear of the vehicles' link-loss
+failsafes).
 """
 
 from __future__ import annotations
