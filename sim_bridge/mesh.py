@@ -28,15 +28,15 @@ import socket
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from coopsearch_dialect import mavlink
 from mission_ctrl.control.networked import StepPeriod
 from mission_ctrl.link.liveness import SILENCE_GRACE
-from mission_ctrl.link.signing import SignedParser, new_signing_state, sign_outgoing, stamp
-from mission_ctrl.onboard.mesh import MeshCounters
+from mission_ctrl.link.signing import new_signing_state, sign_outgoing, stamp
+from mission_ctrl.onboard.mesh import DatagramParser, MeshCounters
 from mission_ctrl.onboard.news import NewsError, from_frames
 from mission_ctrl.search.grid import Grid
 
@@ -88,7 +88,7 @@ class SimMesh:
         self.out: set[int] = set()  # terminated: their last news is in
         self.news: dict[int, dict[int, tuple[bytes, int, bool]]] = {}  # step -> i -> (data, cell, term)
         self.queue: dict[int, list[tuple[int, bytes]]] = {}  # step -> (receiver, datagram)
-        self._parsers: dict[tuple[str, int], Any] = {}
+        self.parser = DatagramParser(self._rx, self.state.counters)
         self.started = time.monotonic()
         self.stop = threading.Event()
         self.lock = threading.Lock()
@@ -117,26 +117,9 @@ class SimMesh:
             return self.state.sent_at.get(step, 0), self.state.delivered_at.get(step, 0)
 
     # -- receiving -------------------------------------------------------------------------
-    def _parse(self, data: bytes, addr: tuple[str, int]) -> list[Any] | None:
-        p = self._parsers.get(addr)
-        if p is None:
-            p = SignedParser(self._rx, self.state.counters) if self._rx else mavlink.MAVLink(None)
-            p.robust_parsing = True
-            self._parsers[addr] = p
-        try:
-            frames = p.parse_buffer(data) or []
-        except Exception:
-            frames = None
-        if frames is None or not frames or p.buf_index < len(p.buf) or any(
-                f.get_type() == "BAD_DATA" for f in frames):
-            self.state.counters.bad_data += 1
-            self._parsers.pop(addr, None)
-            return None
-        return frames
-
     def _take(self, data: bytes, addr: tuple[str, int], now: float) -> None:
         c = self.state.counters
-        frames = self._parse(data, addr)
+        frames = self.parser.frames(data, addr)
         if frames is None:
             return
         i = self.index.get(frames[0].get_srcSystem())

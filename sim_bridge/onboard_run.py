@@ -26,6 +26,7 @@ from typing import Any, Callable
 from mission_ctrl.control import ControlConfig, StepReport
 from mission_ctrl.control.watch import Watcher
 from mission_ctrl.link import GroundLink, LinkError
+from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.session import SearchSession
 
 from .mesh import SimMesh
@@ -221,11 +222,8 @@ def _finish(s: Scenario, strategy: str, seed: int, sim: SimWorld, ses: SearchSes
     world, N = sim.worlds[0], s.search.N
     alive = ses.alive[0]
     stopped = watcher.stopped_deciding()
-    start = s.search.grid().cell_of
-    from mission_ctrl.search.fleet import start_states
-
-    cells = [[int(start[x])] + watcher.cells[i]
-             for i, x in enumerate(start_states(s.search.grid(), N))]
+    cells = [[int(ses.grid.cell_of[x])] + watcher.cells[i]
+             for i, x in enumerate(start_states(ses.grid, N))]
     c = mesh.state.counters
     summary = writer.summary({
         "transport": "mavlink", "planners": "onboard", "clock": source.clock_name,

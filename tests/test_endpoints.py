@@ -23,6 +23,7 @@ from coopsearch_dialect import mavlink as M
 from coopsearch_dialect.endpoints import EndpointError, EndpointSpec, split_frames
 from fake_autopilot import FaultConfig, Swarm, VehicleConfig
 from fake_autopilot.link import Link
+from fake_autopilot.testing import free_udp_port
 from mission_ctrl.link import GroundLink
 from mission_ctrl.link.endpoints import Endpoint, parse_endpoint
 from mission_ctrl.link.mission import UploadTx
@@ -35,14 +36,6 @@ FORMS = ("udpin:, udpout:, udp:, tcp:, tcpin:, DEVICE:BAUD, DEVICE,BAUD, udp://,
 def free_tcp_port() -> int:
     """A TCP port on 127.0.0.1 nobody listens on (it was free a moment ago)."""
     s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()

@@ -168,12 +168,7 @@ class StrictScheduler:
         report: it said it is terminated, or its silence outlasted the grace (a shorter
         one is an outage that the world, holding its clock, waits out too)."""
         ctl = self.ctl
-        loss = ctl.link.vehicles[ctl.sysids[i]].loss
-        if loss is None:
-            return None
-        if not ctl.liveness.recovers(loss):
-            return loss
-        return ctl.liveness.silent_too_long(loss, now)
+        return ctl.liveness.gone(ctl.link.vehicles[ctl.sysids[i]].loss, now)
 
     def _wait_step(self, step: int) -> list[int]:
         """Pump until every live vehicle reported scan ``step`` or is lost; the lost."""

@@ -72,14 +72,6 @@ class Watcher:
             if i is not None and (scan.step, i) not in self.scans:
                 self.scans[(scan.step, i)] = scan
 
-    def _gone(self, i: int, now: float) -> Loss | str | None:
-        loss = self.link.vehicles[self.sysids[i]].loss
-        if loss is None:
-            return None
-        if not self.liveness.recovers(loss):
-            return loss
-        return self.liveness.silent_too_long(loss, now)
-
     def _wait_scans(self, step: int) -> list[int]:
         """Until every live vehicle reported scan ``step`` or is lost; the lost."""
         start = self.link.clock()
@@ -88,7 +80,9 @@ class Watcher:
             now = self.link.clock()
             alive = self.session.alive[0]
             missing = [i for i in np.flatnonzero(alive) if (step, i) not in self.scans]
-            gone = {i: why for i in missing if (why := self._gone(i, now)) is not None}
+            vehicles = self.link.vehicles
+            gone = {i: why for i in missing
+                    if (why := self.liveness.gone(vehicles[self.sysids[i]].loss, now)) is not None}
             stalled = self.liveness.no_progress(start, now, f"no scan of step {step}")
             if len(gone) == len(missing) or stalled is not None:
                 for i in missing:

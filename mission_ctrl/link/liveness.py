@@ -70,6 +70,15 @@ class LivenessPolicy:
             return Loss(LossReason.SILENT, now, f"silent for {self.silence_grace:g} s")
         return None
 
+    def gone(self, loss: Loss | None, now: float) -> Loss | None:
+        """Whether a link's loss is final for a lockstep search: a termination at once, a
+        silence once it outlasted the grace (a shorter one is an outage to wait out)."""
+        if loss is None:
+            return None
+        if not self.recovers(loss):
+            return loss
+        return self.silent_too_long(loss, now)
+
     def no_progress(self, since: float, now: float, what: str) -> Loss | None:
         """The loss of a vehicle whose last progress was at ``since``, if too long ago;
         ``what`` names the progress awaited (``no scan of step 7``)."""

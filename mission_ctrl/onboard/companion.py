@@ -35,6 +35,7 @@ from ..control.team import ControlConfig, prepare_team, return_team
 from ..geo import GeoGrid
 from ..link import GroundLink, action
 from ..link.liveness import LivenessPolicy, LossReason
+from ..search.fleet import start_states
 from ..search.grid import Grid
 from ..search.planner import PlannerParams
 from .mesh import MeshLink
@@ -206,12 +207,10 @@ class Onboard:
             self.pump()
             if step in self.scans:
                 return None
-            loss = self.link.vehicles[self.cfg.sysid].loss
             now = self.link.clock()
-            if loss is not None and loss.reason is LossReason.TERMINATED:
-                return "terminated"
-            if loss is not None and self.liveness.silent_too_long(loss, now) is not None:
-                return str(loss)
+            gone = self.liveness.gone(self.link.vehicles[self.cfg.sysid].loss, now)
+            if gone is not None:
+                return "terminated" if gone.reason is LossReason.TERMINATED else str(gone)
             stalled = self.liveness.no_progress(start, now, f"no scan of step {step}")
             if stalled is not None:
                 return str(stalled)
@@ -246,8 +245,6 @@ class Onboard:
                      self.say)
 
     def _start_state(self) -> int:
-        from ..search.fleet import start_states
-
         return int(start_states(self.plan.grid, len(self.cfg.team))[self.me])
 
     def run(self) -> None:

@@ -60,6 +60,36 @@ def _open(spec: str) -> tuple[socket.socket, tuple[str, int] | None, bool]:
         raise EndpointError(f"mesh endpoint {spec!r}: {e.strerror or e}") from None
 
 
+class DatagramParser:
+    """Whole datagrams of frames, one parser per sending address (signed-only with a key)."""
+
+    def __init__(self, signing_state: Any, counters: LinkCounters) -> None:
+        self.signing_state, self.counters = signing_state, counters
+        self._parsers: dict[tuple[str, int], Any] = {}
+
+    def frames(self, data: bytes, addr: tuple[str, int]) -> list[Any] | None:
+        """The frames of one datagram; None, counted, if it holds anything else (garbage,
+        a truncated frame) or a frame the key refused (counted by the parser)."""
+        p = self._parsers.get(addr)
+        if p is None:
+            p = (SignedParser(self.signing_state, self.counters) if self.signing_state
+                 else mavlink.MAVLink(None))
+            p.robust_parsing = True
+            self._parsers[addr] = p
+        try:
+            frames = p.parse_buffer(data) or []
+        except Exception:
+            frames = None
+        if not frames or p.buf_index < len(p.buf) or any(
+                f.get_type() == "BAD_DATA" for f in frames):
+            if not frames or not any("signature" in str(getattr(f, "reason", ""))
+                                     for f in frames):
+                self.counters.bad_data += 1
+            self._parsers.pop(addr, None)
+            return None
+        return frames
+
+
 class MeshLink:
     """Vehicle ``sysid``'s planner on the mesh of a team (system ids ``team``)."""
 
@@ -77,7 +107,7 @@ class MeshLink:
         self.seq = 0
         self.seen: dict[tuple[int, int], set[int]] = {}  # (system, session) -> seqs
         self.counters = MeshCounters()
-        self._parsers: dict[tuple[str, int], Any] = {}
+        self.parser = DatagramParser(self._rx, self.counters)
         self.heard: dict[int, float] = {}  # system -> monotonic time last heard
 
     def close(self) -> None:
@@ -112,29 +142,6 @@ class MeshLink:
             mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
             mavlink.MAV_STATE_ACTIVE, 3)]))
 
-    def _parser(self, addr: tuple[str, int]) -> Any:
-        p = self._parsers.get(addr)
-        if p is None:
-            p = SignedParser(self._rx, self.counters) if self._rx else mavlink.MAVLink(None)
-            p.robust_parsing = True
-            self._parsers[addr] = p
-        return p
-
-    def _frames(self, data: bytes, addr: tuple[str, int]) -> list[Any] | None:
-        p = self._parser(addr)
-        try:
-            frames = p.parse_buffer(data) or []
-        except Exception:
-            frames = None
-        if frames is None or p.buf_index < len(p.buf) or any(
-                f.get_type() == "BAD_DATA" for f in frames):
-            if frames is None or not any("signature" in str(getattr(f, "reason", ""))
-                                         for f in frames):
-                self.counters.bad_data += 1
-            self._parsers.pop(addr, None)
-            return None
-        return frames
-
     def receive(self, timeout: float) -> list[list[Any]]:
         """The datagrams (lists of frames) from team members that arrive within
         ``timeout`` s; ticks and heartbeats included, repeats of news not."""
@@ -145,8 +152,8 @@ class MeshLink:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError, OSError):
                 break
-            frames = self._frames(data, addr)
-            if frames is None or not frames:
+            frames = self.parser.frames(data, addr)
+            if frames is None:
                 continue
             src = frames[0].get_srcSystem()
             if src == self.sysid and frames[0].get_srcComponent() == COMPONENT:
