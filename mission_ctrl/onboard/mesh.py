@@ -25,6 +25,7 @@ from ..link.signing import SignedParser, new_signing_state, sign_outgoing, stamp
 from ..link.transport import EndpointError, LinkCounters
 
 COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
+PLANNER_LINK_ID = 1  # the signing link id of the planner's own frames
 
 
 @dataclass
@@ -102,6 +103,9 @@ class MeshLink:
         self._rx = None
         if signing_key is not None:
             sign_outgoing(self.encoder, signing_key)
+            # its own signing stream: the vehicle's sensor signs as (system, 191) on link 0,
+            # and a receiver of both would take one stream's timestamps for replays
+            self.encoder.signing.link_id = PLANNER_LINK_ID
             self._rx = new_signing_state(signing_key)
         self.session = random.SystemRandom().randrange(1, 2**32)
         self.seq = 0
