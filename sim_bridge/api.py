@@ -183,8 +183,8 @@ def run(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int 
     columns = ("t",) + tuple(c for c in RUN_COLUMNS[1:] + NET_METRICS if rows and c in rows[0])
     rows = [{c: r[c] for c in columns} for r in rows]
     flown = s.for_run(strategy, seed)
-    if opts is not None and opts.connect:  # one vehicle per external autopilot
-        flown = flown.with_values(N=len(opts.connect))
+    if opts is not None and opts.connect:  # the external autopilots heard
+        flown = flown.with_values(N=len(summary["vehicles"]))
     return RunResult(flown, strategy, seed, transport, columns, rows, summary, folder)
 
 

@@ -155,7 +155,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(
         f"{s.name}, {args.strategy}, seed {seed}, {summary['transport']}: t = {summary['steps_done']}"
         f"  found {f['found']} ({f['true']} true, {f['false']} false)  uncertainty "
-        f"{f['uncertainty']:.4f}  alive {f['alive']}/{s.search.N}"
+        f"{f['uncertainty']:.4f}  alive {f['alive']}/{res.scenario.search.N}"
     )
     print(f"wrote {res.out}/: run.csv summary.json config.toml map.png status.json, vehicle-N.plan "
           f"/ .waypoints (flown paths) and search.geojson")

@@ -15,6 +15,17 @@ _speedup = number(0, MAX_SPEEDUP, lo_open=True)
 _latency = number(0, MAX_LATENCY_MS)
 
 
+def _count(text: str) -> int:
+    """A number of vehicles: 1..255 (the system ids there are)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 1 <= n <= 255:
+        raise argparse.ArgumentTypeError(f"{n}: must be in [1, 255]")
+    return n
+
+
 def add_mavlink_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("MAVLink transport")
     clock = g.add_mutually_exclusive_group()
@@ -39,8 +50,11 @@ def add_mavlink_args(p: argparse.ArgumentParser) -> None:
                    "(QGroundControl) or udpout:127.0.0.1:14551 (MAVProxy --master=udpin:...)")
     add_signing_arg(g)  # the built-in vehicles get the key too
     g.add_argument("--connect", type=endpoint, action="append", default=[], metavar="ENDPOINT",
-                   help="fly external autopilots at these endpoints instead (repeatable; "
-                   "default: none, the built-in vehicles)")
+                   help="fly external autopilots at these endpoints instead (repeatable; one "
+                   "may carry several system ids; default: none, the built-in vehicles)")
+    g.add_argument("--vehicles", type=_count, default=None, metavar="N",
+                   help="with --connect: wait for N vehicles and fly the N lowest system ids "
+                   "(default: every autopilot heard within 1.5 s of each endpoint's first)")
     g.add_argument("--planners", choices=("ground", "onboard"), default="ground",
                    help="ground: one ground process plans for every vehicle (the default); "
                    "onboard: a companion process per vehicle plans for it alone, over a "
@@ -57,6 +71,8 @@ def check_transport(args: argparse.Namespace) -> None:
         if given:
             raise CliError(f"{', '.join(given)}: only with --transport mavlink (the direct "
                            "transport has no link or clock to act on)")
+    elif args.vehicles is not None and not args.connect:
+        raise CliError("--vehicles: only with --connect (the built-in team is N of the scenario)")
     elif args.connect and (args.loss or args.latency_ms):
         raise CliError("--loss and --latency-ms act on the built-in vehicles, "
                        "not on external ones (--connect)")
@@ -86,6 +102,9 @@ def check_loop_options(opts: Any) -> None:
                                ("planners", opts.planners, ["ground", "onboard"])):
         if value not in known:
             raise ConfigError(f"{name}: {value!r}: must be one of {', '.join(known)}")
+    if opts.vehicles is not None and (not opts.connect or isinstance(opts.vehicles, bool)
+                                      or not isinstance(opts.vehicles, int) or opts.vehicles < 1):
+        raise ConfigError(f"vehicles: {opts.vehicles!r}: a count >= 1, with connect")
     if opts.connect and (opts.loss or opts.latency_ms):
         raise ConfigError("loss, latency_ms: act on the built-in vehicles, not on external "
                           "ones (connect)")
@@ -101,6 +120,7 @@ def loop_options(args: argparse.Namespace):
     return LoopOptions(lockstep=args.speedup is None, speedup=args.speedup or 10.0,
                        loss=args.loss, latency_ms=args.latency_ms, autopilot=args.autopilot,
                        vehicle=args.vehicle, gcs=args.gcs, connect=tuple(args.connect),
+                       vehicles=args.vehicles,
                        signing_key=args.signing_key, planners=args.planners)
 
 

@@ -28,7 +28,7 @@ from .networked import NET_METRICS
 from .output import RUN_COLUMNS, RunWriter, plot_map, write_flown_paths
 from .radio import CommConfig, Radio, comm_of, split_variant
 from .scenario import Scenario
-from .vehicles import BuiltInVehicles, ExternalVehicles, FreeRunning, Lockstep
+from .vehicles import FreeRunning, Lockstep, open_vehicles
 from .world import SimWorld
 
 
@@ -51,6 +51,7 @@ class LoopOptions:
     # default: 0.3 s, or 4 x the injected latency plus 50 ms when that is shorter
     gcs: str | None = None  # a ground station endpoint that watches the team (udpout:HOST:PORT)
     connect: tuple[str, ...] = ()  # external autopilots instead of built-in ones
+    vehicles: int | None = None  # how many to wait for at connect (default: every one heard)
     signing_key: bytes | None = None  # MAVLink 2 signing on every link (and built-in vehicle)
     planners: str = "ground"  # or "onboard": a companion process per vehicle (onboard_run)
 
@@ -156,18 +157,6 @@ def _ground_link(sysids: list[int], opts: LoopOptions) -> tuple[GroundLink, list
     return link, ports
 
 
-def _run_scenario(scenario: Scenario, strategy: str, seed: int, opts: LoopOptions) -> Scenario:
-    """The scenario of this one run (N: the external vehicles' number, if any)."""
-    s = scenario.for_run(strategy, seed)
-    return s.with_values(N=len(opts.connect)) if opts.connect else s
-
-
-def _vehicle_source(s: Scenario, sim: SimWorld, seed: int, opts: LoopOptions):
-    if opts.connect:
-        return ExternalVehicles(opts.connect, s, sim, opts)
-    return BuiltInVehicles(s, sim, seed, opts, opts.clock())
-
-
 def run_mavlink(
     scenario: Scenario,
     strategy: str,
@@ -179,18 +168,17 @@ def run_mavlink(
 ) -> dict:
     """Fly one mission over MAVLink; write ``out``.
 
-    With ``opts.connect`` the vehicles are external autopilots at those endpoints (one
-    each, N = their number, free-running); otherwise built-in fake autopilots.
+    With ``opts.connect`` the vehicles are the external autopilots heard at those
+    endpoints (N = their number, ``opts.vehicles`` if given; free-running); otherwise
+    built-in fake autopilots.
     """
     opts = opts or LoopOptions()
-    s = _run_scenario(scenario, strategy, seed, opts)
-    sim = SimWorld(s, seed)
+    s, sim, source = open_vehicles(scenario.for_run(strategy, seed), seed, opts)
     comm = comm_of(s.comm, strategy)
-    writer = RunWriter(out, s, columns=RUN_COLUMNS + (() if comm.perfect else NET_METRICS))
     try:
-        source = _vehicle_source(s, sim, seed, opts)
-    except LinkError:
-        writer.close()
+        writer = RunWriter(out, s, columns=RUN_COLUMNS + (() if comm.perfect else NET_METRICS))
+    except BaseException:
+        source.stop()
         raise
     link, ports = _ground_link(source.sysids, opts)
     flight = _Flight(s, strategy, seed, sim, source.sysids, writer, comm, not source.strict)

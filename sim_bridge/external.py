@@ -1,9 +1,12 @@
 """The world for external autopilots (ArduPilot or PX4 SITL, real vehicles, or
 ``fake-autopilot`` processes): a MAVLink router with the world attached.
 
-Each external vehicle is reached at its own ``--connect`` endpoint, of any form the ground
-takes (UDP, a TCP client of SITL's ``tcp:HOST:5760``, a TCP server, serial, MAVSDK URLs);
-the bridge relays its frames to the ground link and back, unchanged. On the way it watches the vehicle's
+The vehicles are reached at ``--connect`` endpoints of any form the ground takes (UDP, a
+TCP client of SITL's ``tcp:HOST:5760``, a TCP server, serial, MAVSDK URLs); one endpoint
+may carry several (MAVProxy, mavlink-router, SITL instances sharing a port), told apart by
+their system ids. The team is every autopilot heard (or the lowest ``count`` system ids),
+in the order of their system ids; the bridge relays each one's frames to the ground link
+and back, unchanged. On the way it watches the vehicle's
 telemetry (GLOBAL_POSITION_INT) and the waypoints the ground sends it (DO_REPOSITION):
 when the vehicle reaches a new waypoint it makes a scan there and sends it to the ground
 as the vehicle's own sensor component would (COOPSEARCH_SCAN from the vehicle's system id,
@@ -24,6 +27,7 @@ from typing import Any
 
 from coopsearch_dialect import ScanSender, mavlink
 from mission_ctrl.geo import GeoGrid
+from mission_ctrl.link import LinkError
 from mission_ctrl.link.signing import sign_outgoing, stamp
 from mission_ctrl.link.transport import Endpoint
 
@@ -35,12 +39,25 @@ RETRY_S = 0.2  # first repeat of an unacknowledged scan, then twice as long each
 MAX_RETRY_S = 0.5
 
 
+DISCOVERY_GRACE_S = 1.5  # s to listen for more vehicles on a link once each link has one
+# (every vehicle beats at 1 Hz: one heartbeat of each, with room for a busy machine)
+
+
+@dataclass
+class _Link:
+    """One ``--connect`` endpoint; it may carry several vehicles (a router, MAVProxy, one
+    SITL port or UDP port shared by several instances)."""
+
+    endpoint: Endpoint
+    heard_at: dict[int, Any] = field(default_factory=dict)  # sysid -> where it was last heard
+
+
 @dataclass
 class _Vehicle:
-    endpoint: Endpoint
-    to_ground: socket.socket
-    sysid: int | None = None
-    vehicle_addr: tuple[str, int] | None = None
+    link: _Link
+    sysid: int
+    to_ground: socket.socket | None = None
+    ground_parser: Any = None
     lat: float | None = None
     lon: float | None = None
     alt: float | None = None
@@ -53,43 +70,77 @@ class _Vehicle:
     encoder: Any = None
 
 
-class ExternalBridge:
-    """Relays N external vehicles to a ground link and plays the world for them."""
+def _is_autopilot(m: Any) -> bool:
+    return (m.get_type() == "HEARTBEAT" and m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
+            and m.type != mavlink.MAV_TYPE_GCS and m.autopilot != mavlink.MAV_AUTOPILOT_INVALID)
 
-    def __init__(self, connects: list[str], s: Scenario, geo: GeoGrid, world: SimWorld,
-                 first_cells: list[tuple[int, int]], signing_key: bytes | None = None) -> None:
+
+class ExternalBridge:
+    """Relays the vehicles heard at ``connects`` to a ground link (one loopback port per
+    vehicle, in the order of their system ids) and plays the world for them."""
+
+    def __init__(self, connects: list[str], signing_key: bytes | None = None) -> None:
         self.signing_key = signing_key  # the bridge signs what it sends itself
-        self.s, self.geo, self.world = s, geo, world
-        self.first_cells = first_cells
-        self.radius = geo.cell_size / 4
-        self.vehicles: list[_Vehicle] = []
+        self.links: list[_Link] = []
+        self.heard: dict[int, _Vehicle] = {}  # every autopilot heard, by system id
+        self.vehicles: list[_Vehicle] = []  # the team, by system id, once chosen
         self.ground_ports: list[int] | None = None
         self.stop = threading.Event()
         self.lock = threading.Lock()
         self.scans = 0
+        self.foreign = 0  # frames from systems outside the team
+        self.clashes: dict[str, int] = {}  # endpoint -> a system id already heard elsewhere
         self.kills: list[tuple[int, int, str]] = []
         self._ground_encoder = self._encoder(254, 1)  # the world as a ground station (254)
         self.thread = threading.Thread(target=self._loop, name="external-world", daemon=True)
         try:
             for spec in connects:
-                ep = Endpoint.open(spec)  # EndpointError: malformed, or cannot be opened
-                g = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                g.bind(("127.0.0.1", 0))
-                g.setblocking(False)
-                self.vehicles.append(_Vehicle(ep, g))
+                self.links.append(_Link(Endpoint.open(spec)))  # EndpointError: malformed, or cannot be opened
         except BaseException:
             self.close()
             raise
 
-    def sysids(self, timeout: float) -> list[int]:
-        """The vehicles' system ids, from their first heartbeats (before the ground starts)."""
+    def sysids(self, timeout: float, count: int | None = None,
+               grace: float = DISCOVERY_GRACE_S) -> list[int]:
+        """The team's system ids, from the autopilots' heartbeats (before the ground starts).
+
+        ``count``: wait for that many vehicles and fly the lowest ``count`` system ids heard;
+        by default every vehicle heard until each link has one and ``grace`` s more."""
         deadline = time.monotonic() + timeout
-        while any(v.sysid is None for v in self.vehicles):
+        while True:
+            quiet = [ln.endpoint.spec for ln in self.links
+                     if not any(v.link is ln for v in self.heard.values())]
+            if not quiet and (count is None or len(self.heard) >= count):
+                break
+            clash = [f"{spec} (system id {self.clashes[spec]})" for spec in quiet
+                     if spec in self.clashes]
+            if clash:
+                raise LinkError(f"two endpoints lead to the same system id: {', '.join(clash)}")
             if time.monotonic() > deadline:
-                missing = [v.endpoint.spec for v in self.vehicles if v.sysid is None]
-                raise TimeoutError(f"no heartbeat at {', '.join(missing)} within {timeout:g} s")
+                if quiet:
+                    raise LinkError(f"no heartbeat at {', '.join(quiet)} within {timeout:g} s")
+                raise LinkError(f"{len(self.heard)} of {count} vehicles heard within "
+                                   f"{timeout:g} s (system ids {sorted(self.heard)})")
             self._poll(0.05)
-        return [int(v.sysid) for v in self.vehicles]
+        grace_end = time.monotonic() + (grace if count is None else 0.0)
+        while time.monotonic() < grace_end:
+            self._poll(0.05)
+        team = sorted(self.heard)[:count]
+        for x in team:
+            v = self.heard[x]
+            v.to_ground = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            v.to_ground.bind(("127.0.0.1", 0))
+            v.to_ground.setblocking(False)
+            v.encoder = self._encoder(x, SENSOR_COMPID)
+            self.vehicles.append(v)
+        return team
+
+    def attach(self, s: Scenario, geo: GeoGrid, world: SimWorld,
+               first_cells: list[tuple[int, int]]) -> None:
+        """The world the team flies in, once its size is known."""
+        self.s, self.geo, self.world = s, geo, world
+        self.first_cells = first_cells
+        self.radius = geo.cell_size / 4
 
     def start(self, ground_ports: list[int]) -> None:
         self.ground_ports = ground_ports
@@ -99,9 +150,11 @@ class ExternalBridge:
         self.stop.set()
         if self.thread.is_alive():
             self.thread.join(5.0)
+        for ln in self.links:
+            ln.endpoint.close()
         for v in self.vehicles:
-            v.endpoint.close()
-            v.to_ground.close()
+            if v.to_ground is not None:
+                v.to_ground.close()
 
     # -- relaying --------------------------------------------------------------------------
     def _loop(self) -> None:
@@ -112,20 +165,20 @@ class ExternalBridge:
                 self._world(i, v, now)
 
     def _poll(self, timeout: float) -> None:
-        fds: dict[int, tuple[str, _Vehicle]] = {}
+        fds: dict[int, tuple[_Link | None, _Vehicle | None]] = {}
+        for ln in self.links:
+            fds.update((fd, (ln, None)) for fd in ln.endpoint.fds())
         for v in self.vehicles:
-            fds.update((fd, ("vehicle", v)) for fd in v.endpoint.fds())
-            fds[v.to_ground.fileno()] = ("ground", v)
+            fds[v.to_ground.fileno()] = (None, v)
         ready, _, _ = select.select(list(fds), [], [], timeout)
         for fd in ready:
-            side, v = fds[fd]
-            if side == "vehicle":
-                for addr, data in v.endpoint.read(fd):
+            ln, v = fds[fd]
+            if ln is not None:
+                for addr, data in ln.endpoint.read(fd):
                     if not data:  # a stream that ended: its partial frame goes with it
-                        v.endpoint.parsers.pop(addr, None)
+                        ln.endpoint.parsers.pop(addr, None)
                         continue
-                    v.vehicle_addr = addr
-                    self._from_vehicle(v, data, addr)
+                    self._from_link(ln, data, addr)
                 continue
             while True:
                 try:
@@ -135,39 +188,47 @@ class ExternalBridge:
                 self._from_ground(v, data)
 
     def _to_vehicle(self, v: _Vehicle, data: bytes) -> None:
-        addrs = v.endpoint.default_peers() or ([v.vehicle_addr] if v.vehicle_addr else [])
-        for addr in addrs:
+        ep = v.link.endpoint
+        at = v.link.heard_at.get(v.sysid)
+        for addr in ep.default_peers() or ([at] if at is not None else []):
             try:
-                v.endpoint.send_to(data, addr)
+                ep.send_to(data, addr)
             except OSError:
                 pass
 
     def _to_ground(self, v: _Vehicle, data: bytes) -> None:
-        if self.ground_ports is None:
+        if self.ground_ports is None or v.to_ground is None:
             return
         try:
             v.to_ground.sendto(data, ("127.0.0.1", self.ground_ports[self.vehicles.index(v)]))
         except OSError:
             pass
 
-    def _from_vehicle(self, v: _Vehicle, data: bytes, addr) -> None:
-        for m in v.endpoint.parser(addr).parse_buffer(data) or []:
+    def _from_link(self, ln: _Link, data: bytes, addr: Any) -> None:
+        for m in ln.endpoint.parser(addr).parse_buffer(data) or []:
             if m.get_type() == "BAD_DATA":
                 continue
-            if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and v.sysid is None:
-                v.sysid = m.get_srcSystem()
-                v.encoder = self._encoder(v.sysid, SENSOR_COMPID)
-            if m.get_type() == "GLOBAL_POSITION_INT" and m.get_srcSystem() == v.sysid:
+            x = m.get_srcSystem()
+            v = self.heard.get(x)
+            if v is None and _is_autopilot(m) and not self.vehicles:
+                v = self.heard[x] = _Vehicle(ln, x)
+            if v is None or v.to_ground is None and self.vehicles:
+                self.foreign += 1  # not one of the team
+                continue
+            if v.link is not ln:  # the same system id on another link
+                self.clashes.setdefault(ln.endpoint.spec, x)
+                continue
+            ln.heard_at[x] = addr
+            if m.get_type() == "GLOBAL_POSITION_INT":
                 with self.lock:
                     v.lat, v.lon, v.alt = m.lat / 1e7, m.lon / 1e7, m.relative_alt / 1000.0
             self._to_ground(v, bytes(m.get_msgbuf()))
 
     def _from_ground(self, v: _Vehicle, data: bytes) -> None:
-        parser = getattr(v, "_gparser", None)
-        if parser is None:
-            parser = v._gparser = mavlink.MAVLink(None)  # type: ignore[attr-defined]
-            parser.robust_parsing = True
-        for m in parser.parse_buffer(data) or []:
+        if v.ground_parser is None:
+            v.ground_parser = mavlink.MAVLink(None)
+            v.ground_parser.robust_parsing = True
+        for m in v.ground_parser.parse_buffer(data) or []:
             t = m.get_type()
             if t == "BAD_DATA":
                 continue

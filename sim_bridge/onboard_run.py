@@ -34,7 +34,7 @@ from .networked import NET_METRICS
 from .output import RUN_COLUMNS, RunWriter, plot_map, write_flown_paths
 from .radio import comm_of, split_variant
 from .scenario import Scenario
-from .vehicles import BuiltInVehicles, ExternalVehicles
+from .vehicles import open_vehicles
 from .world import SimWorld
 
 START_TIMEOUT = 60.0  # s for a companion to open its autopilot link
@@ -132,17 +132,6 @@ def companion_args(s: Scenario, out: Path, strategy: str, seed: int, sysids: lis
     return [["--connect", "udpin:127.0.0.1:0", "--sysid", str(x), *base] for x in sysids]
 
 
-def _vehicles(s: Scenario, sim: SimWorld, seed: int, opts: Any, writer: RunWriter) -> Any:
-    """External autopilots (``opts.connect``) with the world attached, or built-in ones."""
-    try:
-        if opts.connect:
-            return ExternalVehicles(opts.connect, s, sim, opts)
-        return BuiltInVehicles(s, sim, seed, opts, opts.clock())
-    except LinkError:
-        writer.close()
-        raise
-
-
 def _news_in(mesh: SimMesh, session: SearchSession, k: int) -> bool:
     """Whether the mesh has step ``k``'s news: closed in lockstep; free-running, once it
     has heard as many planners at ``k`` as are alive after it (the rows' counts)."""
@@ -162,12 +151,13 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
                 progress: Callable[[int, dict, str], None] | None = None,
                 log: Callable[[str], None] | None = None) -> dict:
     """Fly one mission with a companion planner per vehicle; write ``out``."""
-    s = scenario.for_run(strategy, seed)
-    if opts.connect:  # one vehicle per external autopilot
-        s = s.with_values(N=len(opts.connect))
-    q, sim, comm = s.search, SimWorld(s, seed), comm_of(s.comm, strategy)
-    writer = RunWriter(out, s, columns=RUN_COLUMNS + (() if comm.perfect else NET_METRICS))
-    source = _vehicles(s, sim, seed, opts, writer)
+    s, sim, source = open_vehicles(scenario.for_run(strategy, seed), seed, opts)
+    q, comm = s.search, comm_of(s.comm, strategy)
+    try:
+        writer = RunWriter(out, s, columns=RUN_COLUMNS + (() if comm.perfect else NET_METRICS))
+    except BaseException:
+        source.stop()
+        raise
     session = SearchSession(q.grid(), q.strategy_params(split_variant(strategy)[0]),
                             sim.threat[0], q.N, q.p0, q.confirm)
     mesh = SimMesh(comm, seed, source.sysids, session.grid, q.T_f, opts.signing_key,

@@ -153,18 +153,19 @@ class ExternalVehicles:
     slow_search_telemetry = False  # the bridge watches positions to make the scans
     error = None
 
-    def __init__(self, connect: tuple[str, ...], s: Scenario, sim: SimWorld, opts: Any) -> None:
+    def __init__(self, connect: tuple[str, ...], opts: Any) -> None:
+        """Opens the endpoints and hears the team (LinkError if it cannot)."""
         self.retry_s = opts.retry_s or 0.3  # an external link may be slower than loopback
-        self.bridge = ExternalBridge(list(connect), s, s.geo(), sim, first_cells_of(s),
-                                     signing_key=opts.signing_key)
+        self.bridge = ExternalBridge(list(connect), signing_key=opts.signing_key)
         try:
-            self.sysids = self.bridge.sysids(timeout=15.0)
-        except TimeoutError as e:
+            self.sysids = self.bridge.sysids(timeout=15.0, count=opts.vehicles)
+        except LinkError:
             self.bridge.close()
-            raise LinkError(str(e)) from None
-        if len(set(self.sysids)) != len(self.sysids):
-            self.bridge.close()
-            raise LinkError(f"two endpoints lead to the same system id: {self.sysids}")
+            raise
+
+    def attach(self, s: Scenario, sim: SimWorld) -> None:
+        """The world of the run, for a scenario with N = len(self.sysids)."""
+        self.bridge.attach(s, s.geo(), sim, first_cells_of(s))
 
     def start(self, ports: list[int]) -> None:
         self.bridge.start(ports)
@@ -174,4 +175,18 @@ class ExternalVehicles:
 
     def summary(self) -> dict[str, Any]:
         return {"effective_speedup": None,
-                "world": {"scans": self.bridge.scans, "kills": self.bridge.kills}}
+                "world": {"scans": self.bridge.scans, "kills": self.bridge.kills,
+                          "foreign_frames": self.bridge.foreign}}
+
+
+def open_vehicles(s: Scenario, seed: int, opts: Any) -> tuple[Scenario, SimWorld, Any]:
+    """The run's scenario, world and vehicles: the autopilots heard at ``opts.connect``
+    (N: their number; LinkError if none answers) or built-in fake ones."""
+    if opts.connect:
+        source = ExternalVehicles(opts.connect, opts)
+        s = s.with_values(N=len(source.sysids))
+        sim = SimWorld(s, seed)
+        source.attach(s, sim)
+        return s, sim, source
+    sim = SimWorld(s, seed)
+    return s, sim, BuiltInVehicles(s, sim, seed, opts, opts.clock())

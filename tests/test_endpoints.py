@@ -541,3 +541,109 @@ def test_an_external_autopilot_flies_a_short_search_over_each_transport(tmp_path
     assert summary["world"]["scans"] >= 5
     rows = (tmp_path / "run" / "run.csv").read_text().splitlines()
     assert rows[-1].split(",")[0] == "5"
+
+
+# -- one link carrying several vehicles ------------------------------------------------------------
+def _fly_shared(tmp_path, vehicle_at: str, connect: str, port: int, vehicles: int | None = None,
+                proto: str = "udp"):
+    from sim_bridge import scenario as sc
+    from sim_bridge.closed_loop import LoopOptions, run_mavlink
+
+    s = sc.apply_sets(sc.preset("paper"), ["T_f=4", "M=0"])
+    with fake_autopilot("--sysid", "23", "--count", "3", "--port-step", "0", "--connect", vehicle_at,
+                        "--speedup", "40", "--home", "47.397742,8.545594,488") as proc:
+        if proto == "tcp":
+            wait_listening(port, proc)
+        return run_mavlink(s, "cooperative", 0, tmp_path / "run",
+                           LoopOptions(connect=(connect,), vehicles=vehicles, step_timeout=20.0))
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize("proto", ["udp", "tcp"])
+def test_one_link_carrying_three_vehicles_flies_all_three_sorted_by_system_id(tmp_path, proto):
+    """Three vehicles behind one endpoint (one UDP port they all send to, or one TCP port
+    as SITL instances or a router offer): the team is all three, in system id order."""
+    if proto == "tcp":
+        port = free_tcp_port()
+        vehicle_at, connect = f"tcpin:127.0.0.1:{port}", f"tcp:127.0.0.1:{port}"
+    else:
+        port = free_udp_port()
+        vehicle_at, connect = f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"
+    summary = _fly_shared(tmp_path, vehicle_at, connect, port, proto=proto)
+    assert summary["error"] is None
+    assert [(v["sysid"], v["alive"]) for v in summary["vehicles"]] == [(23, True), (24, True), (25, True)]
+    assert summary["world"]["scans"] >= 3 * 4
+    assert summary["world"]["foreign_frames"] == 0
+    rows = (tmp_path / "run" / "run.csv").read_text().splitlines()
+    assert rows[-1].split(",")[0] == "4"
+    assert "N = 3" in (tmp_path / "run" / "config.toml").read_text()
+
+
+@pytest.mark.timeout(90)
+def test_asking_for_fewer_vehicles_than_a_link_carries_flies_the_lowest_system_ids(tmp_path):
+    port = free_udp_port()
+    summary = _fly_shared(tmp_path, f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}", port,
+                          vehicles=2)
+    assert summary["error"] is None
+    assert [v["sysid"] for v in summary["vehicles"]] == [23, 24]
+    assert summary["world"]["foreign_frames"] > 0  # vehicle 25's, not relayed
+
+
+@pytest.mark.timeout(60)
+def test_two_endpoints_that_lead_to_one_system_id_are_refused_in_one_line(tmp_path):
+    from mission_ctrl.link import LinkError
+    from sim_bridge.external import ExternalBridge
+
+    a, b = free_udp_port(), free_udp_port()
+    with fake_autopilot("--sysid", "7", "--connect", f"udpout:127.0.0.1:{a}", "--speedup", "5"), \
+            fake_autopilot("--sysid", "7", "--connect", f"udpout:127.0.0.1:{b}", "--speedup", "5"):
+        bridge = ExternalBridge([f"udpin:127.0.0.1:{a}", f"udpin:127.0.0.1:{b}"])
+        try:
+            with pytest.raises(LinkError, match=r"two endpoints lead to the same system id: "
+                                                r"udpin:127\.0\.0\.1:\d+ \(system id 7\)"):
+                bridge.sysids(timeout=15.0)
+        finally:
+            bridge.close()
+
+
+@pytest.mark.timeout(60)
+def test_waiting_for_more_vehicles_than_answer_names_how_many_were_heard():
+    from mission_ctrl.link import LinkError
+    from sim_bridge.external import ExternalBridge
+
+    port = free_udp_port()
+    with fake_autopilot("--sysid", "5", "--count", "2", "--port-step", "0",
+                        "--connect", f"udpout:127.0.0.1:{port}", "--speedup", "5"):
+        bridge = ExternalBridge([f"udpin:127.0.0.1:{port}"])
+        try:
+            with pytest.raises(LinkError, match=r"^2 of 3 vehicles heard within 4 s \(system ids \[5, 6\]\)$"):
+                bridge.sysids(timeout=4.0, count=3)
+        finally:
+            bridge.close()
+
+
+def test_vehicles_without_connect_is_refused_in_one_line(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
+                        "--vehicles", "2", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines()[-1].endswith(
+        "--vehicles: only with --connect (the built-in team is N of the scenario)")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.timeout(120)
+def test_onboard_planners_fly_three_vehicles_behind_one_link_from_the_command_line(tmp_path):
+    port = free_udp_port()
+    with fake_autopilot("--sysid", "1", "--count", "3", "--port-step", "0",
+                        "--connect", f"udpout:127.0.0.1:{port}", "--speedup", "20"):
+        r = subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
+                            "--planners", "onboard", "--connect", f"udpin:127.0.0.1:{port}",
+                            "--steps", "6", "--set", "comm_range=6", "--quiet",
+                            "--out", str(tmp_path / "o")],
+                           capture_output=True, text=True, timeout=100)
+    assert r.returncode == 0, r.stderr
+    assert "t = 6 " in r.stdout and "alive 3/3" in r.stdout
+    import json
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert [(v["sysid"], v["alive"]) for v in summary["vehicles"]] == [(1, True), (2, True), (3, True)]
