@@ -17,7 +17,8 @@ from .planner import STRATEGIES, PlannerParams, Strategy
 from .reach_tables import BAND
 
 # fields a strategy variant ("cooperative:T=2:w_c=0") may override
-VARIANT_FIELDS = ("T", "w_f", "w_e", "w_t", "w_c", "pi_t", "pi_v", "force_offset", "force_cutoff")
+VARIANT_FIELDS = ("T", "w_f", "w_e", "w_t", "w_c", "pi_t", "pi_v", "force_offset", "force_cutoff",
+                  "claim", "w_f2")
 MAX_T = 8
 # Bounds on the size of a search, checked before anything is built. A grid of 10^6 cells
 # (1000 x 1000) takes about 2 GB and a few minutes to build its reach tables; the
@@ -134,7 +135,7 @@ class SearchConfig:
             raise rule_broken(self, "N", str(e)) from None
 
 
-FIELD_TYPES = field_types(SearchConfig)
+FIELD_TYPES = {**field_types(PlannerParams), **field_types(SearchConfig)}
 
 
 def parse_strategy(spec: str) -> tuple[Strategy, dict[str, float]]:
@@ -157,6 +158,10 @@ def parse_strategy(spec: str) -> tuple[Strategy, dict[str, float]]:
         raise ConfigError(f"strategies: T in {spec!r} must be in 1..{MAX_T}")
     if overrides.get("force_cutoff", 0) < 0:
         raise ConfigError(f"strategies: force_cutoff in {spec!r} must be >= 0 (0: off)")
+    if not 0 < overrides.get("claim", 0.5) <= 1:
+        raise ConfigError(f"strategies: claim in {spec!r} must be in (0, 1] (1: no claims)")
+    if overrides.get("w_f2", 0.0) < 0:
+        raise ConfigError(f"strategies: w_f2 in {spec!r} must be >= 0")
     if overrides.get("force_offset", 1.0) <= 0:
         raise ConfigError(f"strategies: force_offset in {spec!r} must be > 0")
     return STRATEGIES[name], overrides

@@ -23,6 +23,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .coordinated import coordinated_decide
 from .grid import DX, DY, N_ORIENT, Grid
 from .reach import reach_for
 from .maps import SearchMaps, beta
@@ -33,7 +34,7 @@ from .rewards import (
     target_confirmation_reward,
 )
 
-KINDS = ("random", "lookahead")
+KINDS = ("random", "lookahead", "coordinated")
 TIE_TOLERANCE = 1e-9  # decision values closer than this are ties
 
 
@@ -56,6 +57,9 @@ class PlannerParams:
     force_offset: float = 1.0  # eq. 26 denominator l_j + offset
     # approximation, off when 0: vehicles more than this many moves away exert no force
     force_cutoff: int = 0
+    # the coordinated strategy's own (:mod:`.coordinated`)
+    claim: float = 0.5  # a claimed cell's reward counts this much per claim
+    w_f2: float = 0.0  # weight of rho_f2, the chance to confirm in two scans
 
     @property
     def beta(self) -> float:
@@ -75,13 +79,14 @@ class Strategy:
 
     def params(self, base: PlannerParams, overrides: dict | None = None) -> PlannerParams:
         """The strategy's parameters: base, then what it pins, then explicit overrides."""
-        return base.with_(kind=self.kind, **self.pinned, **(overrides or {}))
+        return base.with_(kind=self.kind, **{**self.pinned, **(overrides or {})})
 
 
 STRATEGIES: dict[str, Strategy] = {
     "random": Strategy("random", "random"),
     "greedy": Strategy("greedy", "lookahead", {"T": 1, "w_c": 0.0}),
     "cooperative": Strategy("cooperative", "lookahead"),
+    "coordinated": Strategy("coordinated", "coordinated", {"T": 4, "pi_v": 10.0, "w_f2": 0.5}),
 }
 
 
@@ -239,6 +244,8 @@ def decide(
         move = np.where(candidates != grid.sentinel, keys, -1.0).argmax(axis=-1)
     elif params.kind == "lookahead":
         move = choose(decision_values(grid, params, maps, committed, alive, t, who), keys)
+    elif params.kind == "coordinated":
+        move = coordinated_decide(grid, params, maps, committed, alive, t, keys, who, choose)
     else:
         raise ValueError(f"unknown decision kind {params.kind!r}")
     nxt = np.take_along_axis(candidates, move[..., None], axis=-1)[..., 0]

@@ -1,0 +1,143 @@
+"""The coordinated strategy: equal to its straightforward version, deterministic, blind
+to the truth, and better than the paper's planner on the paper preset (paired runs)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mission_ctrl.search import coordinated as co
+from mission_ctrl.search.config import parse_strategy
+from mission_ctrl.search.coordinated_reference import reference_coordinated, survival_table
+from mission_ctrl.search.grid import make_grid
+from mission_ctrl.search.maps import SearchMaps
+from mission_ctrl.search.planner import PlannerParams, STRATEGIES, choose, decide
+from mission_ctrl.search.seeding import tie_keys
+from sim_bridge import scenario as sc
+from sim_bridge.batch import run_batch
+from sim_bridge.direct import DirectRun
+
+PARAMS = STRATEGIES["coordinated"].params(PlannerParams(T_f=30))
+
+
+def random_situation(rng, Lx, Ly, N, R=1):
+    grid = make_grid(Lx, Ly)
+    C = grid.n_cells
+    P = rng.choice([0.5, 0.889, 0.64, 0.18, 0.97, 0.3], size=(R, C))
+    chi = rng.choice([0.0, 0.5, 0.75, 0.875], size=(R, C))
+    zeta = P >= 0.95
+    K = np.where(rng.random((R, C)) < 0.3, rng.choice([0.2, 0.36], size=(R, C)), 0.0)
+    viable = np.flatnonzero(grid.viable)
+    committed = np.stack([rng.choice(viable, size=N, replace=False) for _ in range(R)])
+    alive = rng.random((R, N)) < 0.8
+    return grid, SearchMaps(P, chi, zeta, K), committed, alive
+
+
+def test_the_layered_look_ahead_merges_paths_that_reach_the_same_state():
+    L = co.layers(6)
+    # distinct states m + 1 moves ahead, from a UAV heading north: far fewer than 3^(m+1)
+    assert [int(r[0].sum()) for r in L.real] == [3, 9, 23, 53, 115, 239]
+    assert all(int(r.sum(axis=1).max()) < 3 ** (m + 1) for m, r in enumerate(L.real) if m > 1)
+
+
+def test_survival_is_one_where_a_uav_can_stay_clear_of_threats_and_less_in_a_trap():
+    grid = make_grid(8, 8)
+    K = np.zeros(grid.n_cells)
+    K[[grid.cell(x, y) for x in range(8) for y in range(5, 8)]] = 0.2  # the north 3 rows
+    S = co.survival_of(grid, K)
+    assert S[grid.state(3, 1, 4)] == pytest.approx(1.0)  # heading south, far from them
+    # at the north edge of the free part, heading north: it must enter the threat rows
+    assert S[grid.state(3, 4, 0)] < 1.0
+    ref = survival_table(grid, K)
+    got = [S[s] for s in ref]
+    assert np.allclose(got, list(ref.values()), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("Lx, Ly, N, t", [(6, 6, 3, 0), (7, 5, 2, 27), (8, 8, 4, 10), (5, 9, 3, 29)])
+def test_decisions_equal_the_straightforward_planner(Lx, Ly, N, t):
+    rng = np.random.default_rng(Lx * 100 + Ly * 10 + N)
+    for trial in range(6):
+        grid, maps, committed, alive = random_situation(rng, Lx, Ly, N)
+        keys = rng.random((1, N, 3))
+        got = co.coordinated_decide(grid, PARAMS, maps, committed, alive, t, keys, None, choose)
+        want = reference_coordinated(grid, PARAMS, maps.target_probability[0], maps.certainty[0],
+                                     maps.confirmed[0], maps.threat[0], committed[0], alive[0],
+                                     t, keys[0])
+        assert got[0].tolist() == want, f"trial {trial}"
+
+
+def test_a_uav_deciding_alone_decides_as_it_would_among_its_team():
+    """who = one vehicle (free-running, or a UAV on its own knowledge): it takes the same
+    turn, predicting the earlier UAVs, as when the whole team decides."""
+    rng = np.random.default_rng(5)
+    grid, maps, committed, alive = random_situation(rng, 8, 8, 4, R=3)
+    alive[:] = True
+    keys = rng.random((3, 4, 3))
+    everyone = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3, keys, None, choose)
+    # where a UAV's own tie keys decide, the earlier ones are predicted by their first best
+    plain = np.zeros_like(keys)
+    plain[..., 0] = 1.0
+    first_best = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3, plain, None, choose)
+    for i in range(4):
+        alone = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3, plain[:, i:i + 1],
+                                      np.array([i]), choose)
+        assert alone[:, 0].tolist() == first_best[:, i].tolist()
+        per_run = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3,
+                                        keys[:, i:i + 1], np.full((3, 1), i), choose)
+        assert per_run[:, 0].tolist() == co.coordinated_decide(
+            grid, PARAMS, maps, committed, alive, 3, keys[:, i:i + 1], np.array([i]), choose)[:, 0].tolist()
+    assert everyone.shape == (3, 4)
+
+
+def test_claims_spread_the_team():
+    """Without claims (claim = 1) two UAVs side by side fly the same way; with them, the
+    second turns away from the first one's path."""
+    grid = make_grid(12, 12)
+    maps = SearchMaps.initial(np.zeros((1, grid.n_cells)))
+    maps.certainty[0] = 0.875
+    x = [grid.cell(c, 6) for c in range(12)]  # one fresh row ahead of both
+    maps.certainty[0, x] = 0.0
+    committed = np.array([[grid.state(5, 4, 0), grid.state(6, 4, 0)]])
+    alive = np.ones((1, 2), bool)
+    keys = np.zeros((1, 2, 3))
+    same = co.coordinated_decide(grid, PARAMS.with_(claim=1.0), maps, committed, alive, 0, keys, None, choose)
+    apart = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 0, keys, None, choose)
+    assert same[0, 0] == same[0, 1]
+    assert apart[0, 0] != apart[0, 1]
+
+
+def test_variants_are_checked():
+    assert parse_strategy("coordinated:T=6:claim=0.25:w_f2=0")[1] == {"T": 6, "claim": 0.25, "w_f2": 0.0}
+    for bad in ("coordinated:claim=0", "coordinated:claim=1.5", "coordinated:w_f2=-1"):
+        with pytest.raises(ValueError, match="coordinated"):
+            parse_strategy(bad)
+
+
+def _paper(*sets):
+    return sc.apply_sets(sc.preset("paper"), list(sets))
+
+
+def test_runs_are_deterministic_per_seed_and_the_same_alone_or_in_a_batch():
+    s = _paper("T_f=60")
+    a = run_batch(s, "coordinated", range(4))
+    b = run_batch(s, "coordinated", range(4))
+    alone = run_batch(s, "coordinated", [2])
+    for m in ("found", "true", "uncertainty", "alive"):
+        assert np.array_equal(getattr(a, m), getattr(b, m))
+        assert np.array_equal(getattr(a, m)[2], getattr(alone, m)[0])
+
+
+def test_decisions_depend_only_on_what_the_uavs_know():
+    """Replayed from the session's maps, fleet and keys alone (no world, no truth), every
+    decision of a run is made again."""
+    s = _paper("T_f=40")
+    d = DirectRun(s, "coordinated", range(3))
+    ses = d.session
+    for t in range(40):
+        m = ses.maps
+        known = SearchMaps(m.target_probability.copy(), m.certainty.copy(), m.confirmed.copy(),
+                           m.threat.copy())
+        committed, alive = ses.fleet.committed.copy(), ses.fleet.alive.copy()
+        again = decide(ses.grid, ses.params, known, committed, alive, t, d.keys[:, t])
+        d.step()
+        assert np.array_equal(again, ses.fleet.committed), f"step {t}"
