@@ -39,6 +39,10 @@ SUMMARY_COLUMNS = (
 NET_SUMMARY_COLUMNS = ("local_uncertainty_mean",)
 RUNS_COLUMNS = ("strategy", "run", "found", "true", "false", "uncertainty", "alive")
 ABLATION = ("cooperative:w_c=0", "cooperative:T=1", "cooperative:T=2", "cooperative:T=4")
+# each ingredient of coordinated taken out in turn: the two-scan reward, the claims, the
+# survival beyond the look-ahead (pi_v = 1), the depth
+COORDINATED_ABLATION = ("coordinated:w_f2=0", "coordinated:claim=1", "coordinated:pi_v=1",
+                        "coordinated:T=2")
 BATCH = 64  # runs stepped together; bounds memory, amortises numpy overhead
 # every step of every run is kept (5 metrics, 8 bytes each): at most 2 GB of them
 MAX_RUN_STEPS = 50_000_000
@@ -90,11 +94,14 @@ class StrategyResult:
 
 
 def with_ablation(strategies: Sequence[str]) -> tuple[str, ...]:
-    """The strategies plus cooperative without rivaling force and with T = 1, 2, 4."""
+    """The strategies plus cooperative without rivaling force and with T = 1, 2, 4; and
+    with coordinated among them, coordinated without each of its ingredients."""
     out = list(strategies)
     if "cooperative" not in out:
         out.append("cooperative")
     out += [a for a in ABLATION if a not in out]
+    if "coordinated" in out:
+        out += [a for a in COORDINATED_ABLATION if a not in out]
     return tuple(out)
 
 

@@ -31,7 +31,7 @@ def direct(tmp_path, s, strategy, seed):
     return rows(out / "run.csv")
 
 
-@pytest.mark.parametrize("strategy", ["cooperative", "greedy", "random"])
+@pytest.mark.parametrize("strategy", ["cooperative", "greedy", "random", "coordinated"])
 @pytest.mark.parametrize("seed", [1, 7])
 def test_lockstep_mavlink_run_equals_the_direct_run(tmp_path, strategy, seed):
     s = sc.apply_sets(sc.preset("paper"), ["T_f=15", "pkill=0.5"])  # deaths early
@@ -311,21 +311,22 @@ def test_a_signed_lockstep_run_equals_the_direct_run_and_refuses_nothing(tmp_pat
     assert link["unsigned"] == link["bad_signature"] == link["replayed"] == link["spoofed"] == 0
 
 
-@pytest.mark.parametrize("sets, loss", [
-    (["comm_range=3", "comm_loss=0.3"], 0.0),
-    (["comm_range=3", "comm_loss=0.3"], 0.2),
-    (["comm_range=4", "comm_delay=1", "comm_relay=true"], 0.0),
-], ids=["radio", "radio-and-link-loss", "relay-and-delay"])
-def test_lockstep_with_a_radio_equals_the_direct_run(tmp_path, sets, loss):
+@pytest.mark.parametrize("sets, loss, strategy", [
+    (["comm_range=3", "comm_loss=0.3"], 0.0, "cooperative"),
+    (["comm_range=3", "comm_loss=0.3"], 0.2, "cooperative"),
+    (["comm_range=4", "comm_delay=1", "comm_relay=true"], 0.0, "cooperative"),
+    (["comm_range=3", "comm_loss=0.3"], 0.0, "coordinated"),
+], ids=["radio", "radio-and-link-loss", "relay-and-delay", "coordinated"])
+def test_lockstep_with_a_radio_equals_the_direct_run(tmp_path, sets, loss, strategy):
     """One planner per vehicle on the ground, each fed only what the radio delivers from
     the cells the vehicles report: the same run.csv as the direct runner, columns and all."""
     s = sc.apply_sets(sc.preset("paper"), ["T_f=15", "pkill=0.5", *sets])
-    summary, got = fly(tmp_path, "net", s, "cooperative", 3, loss=loss)
+    summary, got = fly(tmp_path, "net", s, strategy, 3, loss=loss)
     assert summary["error"] is None
     assert got[0][-3:] == ["local_uncertainty", "messages_sent", "messages_delivered"]
-    assert got == direct(tmp_path, s, "cooperative", 3)
+    assert got == direct(tmp_path, s, strategy, 3)
     assert summary["world"]["kills"], "the comparison should see deaths"
-    with open(tmp_path / "direct-cooperative-3" / "summary.json") as f:
+    with open(tmp_path / f"direct-{strategy}-3" / "summary.json") as f:
         by_direct = json.load(f)["vehicles"]
     assert [v["network"] for v in summary["vehicles"]] == [v["network"] for v in by_direct]
 

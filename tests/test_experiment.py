@@ -60,6 +60,14 @@ def test_ablation_adds_the_rivaling_force_and_look_ahead_variants():
     assert set(got[3:]) == {"cooperative:w_c=0", "cooperative:T=1", "cooperative:T=2", "cooperative:T=4"}
 
 
+def test_ablation_with_coordinated_takes_out_each_of_its_ingredients():
+    got = with_ablation(("coordinated",))
+    assert got[:2] == ("coordinated", "cooperative")
+    assert {"coordinated:w_f2=0", "coordinated:claim=1", "coordinated:pi_v=1",
+            "coordinated:T=2"} <= set(got)
+    assert not any(g.startswith("coordinated:") for g in with_ablation(("greedy",)))
+
+
 def test_ablation_flag_runs_the_variants(tmp_path):
     r = subprocess.run(
         [sys.executable, "-m", "sim_bridge.cli", "experiment", "--runs", "2", "--set", "T_f=10",

@@ -19,7 +19,7 @@ def paper(*sets):
     return sc.apply_sets(sc.preset("paper"), list(sets))
 
 
-@pytest.mark.parametrize("strategy", ["cooperative", "greedy", "random"])
+@pytest.mark.parametrize("strategy", ["cooperative", "greedy", "random", "coordinated"])
 def test_with_perfect_communication_every_uav_holds_the_fused_map_and_decides_as_the_shared_planner(strategy):
     """The per-UAV machinery forced on (an unlimited but finite range): every live UAV's
     maps equal the fused map after every step, and every metric is the shared-map run's."""

@@ -10,7 +10,8 @@ does, by another rule:
   ``V_m = g(c_m) + (1 - k(c_m)) max V_{m+1}`` (k: the threat map, eq. 3).
 - **Rewards** ``g = w_f (rho_f + w_f2 rho_f2) + w_e rho_e``: eqs. 17-18 at time t, and
   rho_f2 (:func:`second_scan_reward`), the chance that this scan and the next one
-  confirm a cell that one detection cannot (p < beta). Rewards end with the mission.
+  confirm a cell that one detection cannot (p < beta), on cells outside the attack
+  regions. Rewards end with the mission.
 - **Survival valued for good**, not by n-bar, which falls to zero at the end: after the
   last level a UAV is worth ``w_t pi_v S(x, y, o)``, where S is the best chance to fly
   the next :data:`SURVIVAL_STEPS` moves from that state (value iteration over the viable
@@ -18,7 +19,7 @@ does, by another rule:
   traps beyond its horizon.
 - **Sequential intention sharing** instead of the rivaling force: the UAVs decide in
   turn, by index; the cell each UAV is committed to and the cells of each earlier UAV's
-  best path are claimed, and a claimed cell's reward counts ``claim`` times per claim
+  best path (the first best, whatever its tie keys pick) are claimed, and a claimed cell's reward counts ``claim`` times per claim
   (0.5: one scan halves eq. 18). Under the networked model a UAV takes the same turns
   on its own maps, predicting the earlier UAVs' paths from where it last heard they were.
 
@@ -113,7 +114,9 @@ def cell_rewards(maps: SearchMaps, p: Any) -> np.ndarray:
     """``g`` on every cell at time t, ``(R, C)``."""
     P, zeta = maps.target_probability, maps.confirmed
     rho_f = target_confirmation_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t)
-    rho_f2 = second_scan_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t)
+    # the second scan is counted only where it costs no threat draw: elsewhere the look-ahead
+    # would take the first entry's risk for a reward that needs a second one
+    rho_f2 = np.where(maps.threat > 0, 0.0, second_scan_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t))
     return p.w_f * (rho_f + p.w_f2 * rho_f2) + p.w_e * exploration_reward(maps.certainty)
 
 
@@ -236,16 +239,16 @@ def coordinated_decide(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarr
         np.multiply.at(team.weight, (runs[live], grid.cell_of[committed[live, j]]), p.claim)
     cols = np.broadcast_to(np.arange(N) if who is None else np.asarray(who), (R, N if who is None else np.shape(who)[-1]))
     moves = np.zeros(cols.shape, dtype=np.int64)
+    keys = np.broadcast_to(keys, cols.shape + (3,))
     last = int(cols.max()) if cols.size else -1
     for j in range(last + 1):
         V, cells, best_kid = plan(grid, p.T, committed[:, j], team, runs)
-        move = V.argmax(axis=1)  # what the UAVs after j predict of j
         for col in range(cols.shape[1]):
             sel = cols[:, col] == j
             if sel.any():
-                move[sel] = moves[sel, col] = choose(V[sel], keys[sel, col])
-        if j < last:
-            path = path_cells(p.T, committed[:, j], move, cells, best_kid)
+                moves[sel, col] = choose(V[sel], keys[sel, col])
+        if j < last:  # j claims its first best path: what every later UAV can predict of it
+            path = path_cells(p.T, committed[:, j], V.argmax(axis=1), cells, best_kid)
             live = alive[:, j] & np.isfinite(V.max(axis=1))
             for m in range(p.T):
                 np.multiply.at(team.weight, (runs[live], path[live, m]), p.claim)

@@ -35,15 +35,15 @@ def survival_table(grid: Grid, K: np.ndarray) -> dict[int, float]:
     return S
 
 
-def cell_reward(p: Any, P: float, chi: float, zeta: bool) -> float:
-    """g of one cell: w_f (rho_f + w_f2 rho_f2) + w_e rho_e."""
+def cell_reward(p: Any, P: float, chi: float, zeta: bool, k: float) -> float:
+    """g of one cell: w_f (rho_f + w_f2 rho_f2) + w_e rho_e; rho_f2 only where k = 0."""
     rho_f = rho_f2 = 0.0
     if not zeta:
         if P >= p.beta:
             rho_f = ((p.pc - p.pf) * P + p.pf) * p.pi_t
         else:
             after = p.pc * P / (p.pc * P + p.pf * (1.0 - P)) if P > 0 else 0.0
-            if after >= p.beta:
+            if after >= p.beta and k == 0:
                 rho_f2 = ((p.pc - p.pf) * P + p.pf) * ((p.pc - p.pf) * after + p.pf) * p.pi_t
     return p.w_f * (rho_f + p.w_f2 * rho_f2) + p.w_e * (0.5 * (1.0 - chi))
 
@@ -81,7 +81,7 @@ def reference_coordinated(grid: Grid, p: Any, P: np.ndarray, chi: np.ndarray,
     live_levels = max(p.T_f - t - 1, 0)
     moves = []
     for j, s in enumerate(committed):
-        g = {c: cell_reward(p, float(P[c]), float(chi[c]), bool(zeta[c])) * weight[c]
+        g = {c: cell_reward(p, float(P[c]), float(chi[c]), bool(zeta[c]), float(K[c])) * weight[c]
              for c in range(grid.n_cells)}
         values, paths = [], []
         for m in range(3):
@@ -97,7 +97,7 @@ def reference_coordinated(grid: Grid, p: Any, P: np.ndarray, chi: np.ndarray,
         tied = [m for m in range(3) if values[m] >= top - TIE_TOLERANCE]
         move = max(tied, key=lambda m: keys[j][m])
         moves.append(move)
-        if alive[j] and top > -math.inf:
-            for c in paths[move]:
+        if alive[j] and top > -math.inf:  # the first best path is claimed
+            for c in paths[values.index(top)]:
                 weight[c] *= p.claim
     return moves

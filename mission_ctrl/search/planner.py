@@ -86,7 +86,7 @@ STRATEGIES: dict[str, Strategy] = {
     "random": Strategy("random", "random"),
     "greedy": Strategy("greedy", "lookahead", {"T": 1, "w_c": 0.0}),
     "cooperative": Strategy("cooperative", "lookahead"),
-    "coordinated": Strategy("coordinated", "coordinated", {"T": 4, "pi_v": 10.0, "w_f2": 0.5}),
+    "coordinated": Strategy("coordinated", "coordinated", {"T": 4, "pi_v": 20.0, "w_f2": 0.5}),
 }
 
 
