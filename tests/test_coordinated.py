@@ -141,3 +141,54 @@ def test_decisions_depend_only_on_what_the_uavs_know():
         again = decide(ses.grid, ses.params, known, committed, alive, t, d.keys[:, t])
         d.step()
         assert np.array_equal(again, ses.fleet.committed), f"step {t}"
+
+
+def _paired_t(a: np.ndarray, b: np.ndarray) -> float:
+    d = np.asarray(a, float) - np.asarray(b, float)
+    return float(d.mean() / (d.std(ddof=1) / np.sqrt(len(d))))
+
+
+@pytest.fixture(scope="module")
+def paper_200():
+    """The paper preset, 200 paired runs of a seed no parameter was chosen on."""
+    from sim_bridge.experiment import run_strategy
+
+    s = _paper("runs=200", "seed=5")
+    return {st: run_strategy(s, st).metrics for st in ("coordinated", "cooperative")}
+
+
+@pytest.mark.slow
+def test_coordinated_finds_more_true_targets_leaves_less_uncertainty_and_keeps_the_team(paper_200):
+    co_, pa = paper_200["coordinated"], paper_200["cooperative"]
+    true, false, U, alive = (getattr(co_, m)[:, -1] for m in ("true", "false", "uncertainty", "alive"))
+    assert _paired_t(true, pa.true[:, -1]) > 10 and true.mean() - pa.true[:, -1].mean() > 2
+    assert _paired_t(U, pa.uncertainty[:, -1]) < -10
+    assert alive.mean() >= 4.0  # of 5
+    assert false.mean() <= 0.25 * (true.mean() + false.mean())
+    # what it reaches (the goal of 14 true and U 0.32 is not: see the README)
+    assert true.mean() >= 13.0 and U.mean() <= 0.36
+
+
+@pytest.mark.slow
+def test_coordinated_avoids_the_kinematic_traps_that_kill_the_paper_planners(paper_200):
+    """UAVs lost after step 10 (earlier ones started inside an attack region): paired."""
+    later = {st: m.alive[:, 10] - m.alive[:, -1] for st, m in paper_200.items()}
+    assert later["coordinated"].mean() < 0.1
+    assert _paired_t(later["coordinated"], later["cooperative"]) < -20
+
+
+@pytest.mark.slow
+def test_under_a_limited_radio_coordinated_degrades_gracefully_and_still_beats_cooperative():
+    from sim_bridge.experiment import run_strategy
+
+    radio = _paper("runs=100", "seed=6", "comm_range=4", "comm_loss=0.2")
+    shared = _paper("runs=100", "seed=6")
+    co_net, pa_net = (run_strategy(radio, st).metrics for st in ("coordinated", "cooperative"))
+    co_shared = run_strategy(shared, "coordinated").metrics
+    assert _paired_t(co_net.true[:, -1], pa_net.true[:, -1]) > 8
+    assert _paired_t(co_net.uncertainty[:, -1], pa_net.uncertainty[:, -1]) < -10
+    assert co_net.alive[:, -1].mean() >= 4.0
+    # what the radio costs: some coverage and some finds, not the team
+    lost_u = co_net.uncertainty[:, -1].mean() - co_shared.uncertainty[:, -1].mean()
+    assert 0 < lost_u < 0.04
+    assert co_shared.true[:, -1].mean() - co_net.true[:, -1].mean() < 2.0

@@ -39,6 +39,7 @@ from .maps import SearchMaps
 from .rewards import exploration_reward, target_confirmation_reward
 
 SURVIVAL_STEPS = 40  # how far beyond its look-ahead a UAV looks for a way clear of threats
+WHOLE_MAP_CELLS = 1 << 21  # runs x cells up to which g is computed on the whole maps
 _MEMO_ROWS = 4096  # survival tables kept (one per threat map; 2.5 MB each on 200x200)
 
 
@@ -110,14 +111,14 @@ def second_scan_reward(P: np.ndarray, zeta: np.ndarray, pc: float, pf: float, be
                     ((pc - pf) * P + pf) * ((pc - pf) * after + pf) * pi_t, 0.0)
 
 
-def cell_rewards(maps: SearchMaps, p: Any) -> np.ndarray:
-    """``g`` on every cell at time t, ``(R, C)``."""
-    P, zeta = maps.target_probability, maps.confirmed
+def cell_rewards(P: np.ndarray, chi: np.ndarray, zeta: np.ndarray, k: np.ndarray,
+                 p: Any) -> np.ndarray:
+    """``g`` of cells from their values of the maps at time t (any shape, elementwise)."""
     rho_f = target_confirmation_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t)
     # the second scan is counted only where it costs no threat draw: elsewhere the look-ahead
     # would take the first entry's risk for a reward that needs a second one
-    rho_f2 = np.where(maps.threat > 0, 0.0, second_scan_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t))
-    return p.w_f * (rho_f + p.w_f2 * rho_f2) + p.w_e * exploration_reward(maps.certainty)
+    rho_f2 = np.where(k > 0, 0.0, second_scan_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t))
+    return p.w_f * (rho_f + p.w_f2 * rho_f2) + p.w_e * exploration_reward(chi)
 
 
 _survival_memo: dict[tuple[int, int, bytes], np.ndarray] = {}
@@ -143,28 +144,40 @@ def survival_of(grid: Grid, threat: np.ndarray) -> np.ndarray:
 def survival(grid: Grid, threat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """S of each run's threat map: distinct tables ``(D, S + 1)`` and each run's row
     ``(R,)`` (runs, or a team's UAVs, that share a map share a table)."""
-    tables: dict[bytes, int] = {}
     rows, out = np.empty(threat.shape[0], dtype=np.int64), []
     for r, k in enumerate(threat):
-        b = k.tobytes()
-        if b not in tables:
-            tables[b] = len(out)
-            out.append(survival_of(grid, k))
-        rows[r] = tables[b]
+        if r and np.array_equal(k, threat[r - 1]):  # a team's copies of one map, in a row
+            rows[r] = rows[r - 1]
+            continue
+        rows[r] = len(out)
+        out.append(survival_of(grid, k))
     return np.stack(out), rows
 
 
 @dataclass
 class Team:
-    """What one round of turns works on: per-run rewards and claims, the threat map,
-    the survival tables, and how many look-ahead levels the mission still rewards."""
+    """What one round of turns works on: the maps at time t, the claims, the survival
+    tables, and how many look-ahead levels the mission still rewards."""
 
-    g: np.ndarray  # (R, C + 1), the sentinel cell 0
+    maps: SearchMaps
+    params: Any
     weight: np.ndarray  # (R, C + 1), claims: reward multiplier
-    survive: np.ndarray  # (R, C + 1), 1 - k, the sentinel cell 0
     alive_value: np.ndarray  # (D, S + 1): w_t pi_v S
     table_row: np.ndarray  # (R,)
     live_levels: int
+    g: np.ndarray | None = None  # (R, C + 1), g of every cell, when the maps are small
+
+    def rewards(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """g times the claims at cells ``c`` of runs ``r`` (the sentinel cell: any value)."""
+        if self.g is not None:
+            return self.g[r, c] * self.weight[r, c]
+        m, cs = self.maps, np.minimum(c, self.weight.shape[1] - 2)
+        g = cell_rewards(m.target_probability[r, cs], m.certainty[r, cs], m.confirmed[r, cs],
+                         m.threat[r, cs], self.params)
+        return g * self.weight[r, c]
+
+    def survive(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+        return 1.0 - self.maps.threat[r, np.minimum(c, self.weight.shape[1] - 2)]
 
 
 def plan(grid: Grid, T: int, start: np.ndarray, team: Team, runs: np.ndarray
@@ -188,6 +201,7 @@ def plan(grid: Grid, T: int, start: np.ndarray, team: Team, runs: np.ndarray
     last_states = np.where(valid[-1], cells[-1] * N_ORIENT + L.o[-1][o0], grid.n_states)
     after = team.alive_value[team.table_row[runs][:, None], last_states]
     best_kid: list[np.ndarray] = [np.zeros((B, 0), dtype=np.int64)] * T
+    V = after
     for m in range(T - 1, -1, -1):
         c = cells[m]
         if m < T - 1:
@@ -195,9 +209,9 @@ def plan(grid: Grid, T: int, start: np.ndarray, team: Team, runs: np.ndarray
             kv = np.take_along_axis(V, kid_idx.reshape(B, -1), axis=1).reshape(kid_idx.shape)
             best_kid[m] = kv.argmax(axis=-1)
             after = kv.max(axis=-1)
-        gm = team.g[r, c] * team.weight[r, c] if m < team.live_levels else 0.0
+        gm = team.rewards(r, c) if m < team.live_levels else 0.0
         with np.errstate(invalid="ignore"):
-            V = np.where(valid[m] & (after > -np.inf), gm + team.survive[r, c] * after, -np.inf)
+            V = np.where(valid[m] & (after > -np.inf), gm + team.survive(r, c) * after, -np.inf)
     return V, cells, best_kid
 
 
@@ -216,14 +230,18 @@ def path_cells(T: int, start: np.ndarray, move: np.ndarray, cells: list[np.ndarr
 
 
 def new_team(grid: Grid, p: Any, maps: SearchMaps, t: int) -> Team:
-    R = maps.threat.shape[0]
-    pad = np.zeros((R, 1))
+    """g of every cell at once where the maps are small (few calls); on large ones (a big
+    team's own maps) g only where the look-ahead goes."""
     tables, rows = survival(grid, maps.threat)
-    return Team(g=np.concatenate((cell_rewards(maps, p), pad), axis=1),
-                weight=np.ones((R, grid.n_cells + 1)),
-                survive=np.concatenate((1.0 - maps.threat, pad), axis=1),
+    R = maps.threat.shape[0]
+    g = None
+    if R * grid.n_cells <= WHOLE_MAP_CELLS:
+        g = np.zeros((R, grid.n_cells + 1))
+        g[:, :-1] = cell_rewards(maps.target_probability, maps.certainty, maps.confirmed,
+                                 maps.threat, p)
+    return Team(maps=maps, params=p, weight=np.ones((R, grid.n_cells + 1)),
                 alive_value=p.w_t * p.pi_v * tables, table_row=rows,
-                live_levels=max(p.T_f - t - 1, 0))
+                live_levels=max(p.T_f - t - 1, 0), g=g)
 
 
 def coordinated_decide(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray,
@@ -241,15 +259,17 @@ def coordinated_decide(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarr
     moves = np.zeros(cols.shape, dtype=np.int64)
     keys = np.broadcast_to(keys, cols.shape + (3,))
     last = int(cols.max()) if cols.size else -1
+    latest = cols.max(axis=1)  # the last UAV each run decides for: no later turns needed
     for j in range(last + 1):
-        V, cells, best_kid = plan(grid, p.T, committed[:, j], team, runs)
+        act = np.flatnonzero(latest >= j)  # the runs in which j's turn still matters
+        V, cells, best_kid = plan(grid, p.T, committed[act, j], team, act)
         for col in range(cols.shape[1]):
-            sel = cols[:, col] == j
+            sel = cols[act, col] == j
             if sel.any():
-                moves[sel, col] = choose(V[sel], keys[sel, col])
+                moves[act[sel], col] = choose(V[sel], keys[act[sel], col])
         if j < last:  # j claims its first best path: what every later UAV can predict of it
-            path = path_cells(p.T, committed[:, j], V.argmax(axis=1), cells, best_kid)
-            live = alive[:, j] & np.isfinite(V.max(axis=1))
+            path = path_cells(p.T, committed[act, j], V.argmax(axis=1), cells, best_kid)
+            live = alive[act, j] & np.isfinite(V.max(axis=1))
             for m in range(p.T):
-                np.multiply.at(team.weight, (runs[live], path[live, m]), p.claim)
+                np.multiply.at(team.weight, (act[live], path[live, m]), p.claim)
     return moves
