@@ -296,19 +296,21 @@ def report(scenario: Scenario, results: Sequence[StrategyResult], elapsed: float
     lines = [f"\n{scenario.name}: {e.runs} runs x {T_f} steps, seed {e.seed}, {elapsed:.2f} s",
              f"values at t = {T_f} (mean ± 95% half-width):", final_table(results)]
     by_name = {r.strategy: r for r in results}
-    wanted = [("cooperative", "greedy"), ("greedy", "random")]
-    wanted += [(v, "cooperative") for v in by_name if v.startswith("cooperative:")]
+    wanted = [("coordinated", "cooperative"), ("cooperative", "greedy"), ("greedy", "random")]
+    wanted += [(v, base) for base in ("cooperative", "coordinated") for v in by_name
+               if v.startswith(base + ":")]
     pairs = [(a, b) for a, b in wanted if a in by_name and b in by_name]
     if pairs and e.runs > 1:
         lines.append("\npaired differences first - second on the same environments (found; "
-                     "uncertainty), t of the difference:")
+                     "uncertainty; true; alive), t of the difference:")
         for a, b in pairs:
-            f = paired_comparison(by_name[a], by_name[b], "found")
-            u = paired_comparison(by_name[a], by_name[b], "uncertainty")
+            f, u, tr, al = (paired_comparison(by_name[a], by_name[b], m)
+                            for m in ("found", "uncertainty", "true", "alive"))
             lines.append(
                 f"  {a} - {b}: found {f['mean']:+.2f} (t = {f['t']:+.1f}, "
                 f"{f['wins']} wins / {f['losses']} losses); uncertainty "
-                f"{u['mean']:+.4f} (t = {u['t']:+.1f})"
+                f"{u['mean']:+.4f} (t = {u['t']:+.1f}); true {tr['mean']:+.2f} "
+                f"(t = {tr['t']:+.1f}); alive {al['mean']:+.2f} (t = {al['t']:+.1f})"
             )
     return "\n".join(lines)
 
