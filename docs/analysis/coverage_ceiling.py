@@ -10,7 +10,8 @@ inside one; the first move is forced), and from which the UAV can keep flying fo
 safe part of the viability kernel). Every other cell keeps certainty 0 unless a UAV
 risks a draw of the threat. Prints the share of such cells and the U that a team would
 leave if every UAV lived through the mission and spread its N * T_f scans evenly over
-them (a bound no planner that keeps out of the attack regions can beat).
+them (a bound no planner that keeps out of the attack regions can beat), and how many
+targets lie in them (the most such a planner can confirm).
 """
 
 from __future__ import annotations
@@ -61,9 +62,10 @@ def main() -> None:
     grid = make_grid(q.Lx, q.Ly)
     world = SimWorld(s, a.seed, range(a.runs))
     starts = start_states(grid, q.N)
-    share, bound, threat = [], [], []
-    for K in world.threat:
+    share, bound, threat, targets = [], [], [], []
+    for K, is_target in zip(world.threat, world.is_target):
         ok = scannable(grid, K, starts)
+        targets.append((is_target & ok).sum())
         n = q.N * q.T_f / ok.sum()  # scans per scannable cell, spread evenly
         lo, hi = np.floor(n), np.floor(n) + 1
         frac_hi = n - lo  # a mix of lo and lo + 1 scans, each cell halving per scan
@@ -74,6 +76,7 @@ def main() -> None:
     print(f"paper preset, {a.runs} runs, seed {a.seed}:")
     print(f"  area in attack regions        {np.mean(threat):.3f}")
     print(f"  safely scannable cells        {np.mean(share):.3f} (min {np.min(share):.3f}, max {np.max(share):.3f})")
+    print(f"  targets in them               {np.mean(targets):.2f} of {s.world.targets}")
     print(f"  U with every UAV alive and its scans spread evenly over them: "
           f"mean {np.mean(bound):.4f} (runs below 0.32: {np.mean(np.array(bound) <= 0.32):.0%})")
 
