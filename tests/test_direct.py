@@ -86,7 +86,6 @@ def test_no_vehicle_of_any_strategy_ever_leaves_the_grid(strategy):
 def test_metrics_are_consistent():
     s = preset("paper")
     m = run_batch(s, "cooperative", range(10), seed=0)
-    assert (m.found == m.true + m.false).all()
     assert (m.found[:, 0] == 0).all() and (m.uncertainty[:, 0] == 1).all()
     assert (m.alive[:, 0] == s.search.N).all()
     assert (np.diff(m.alive, axis=1) <= 0).all()

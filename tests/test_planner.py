@@ -92,13 +92,14 @@ def test_confirmation_reward_is_zero_below_beta_and_on_confirmed_cells():
 
 def test_rivaling_force_sums_over_live_others_only():
     g = make_grid(20, 20)
-    reach = g.reach_steps()
     force = reach_for(g.Lx, g.Ly)
     others = np.array([[g.state(10, 10, 0), g.state(10, 10, 0), g.state(2, 2, 2)]])
     cells = np.full((1, 3, 1), g.cell(10, 12))
     alive = np.array([[True, True, True]])
     f = rivaling_force(force, 1.0, others, alive, cells)
-    l2 = reach[g.state(2, 2, 2), g.cell(10, 12)]
+    # by hand: from (2, 2) heading E, turn NE and fly eight moves to (10, 10), turn N, two
+    # more to (10, 12): 10 moves, and no fewer, since y must grow by 10
+    l2 = 10
     assert f[0, 0, 0] == pytest.approx(1 / 3 + 1 / (l2 + 1))  # i = 0: j = 1 (l = 2), j = 2
     assert f[0, 2, 0] == pytest.approx(2 / 3)
     alive[0, 1] = False  # destroyed UAVs exert no force
