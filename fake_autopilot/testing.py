@@ -1,5 +1,5 @@
-"""Test helpers: a pymavlink ground station that steps a lockstep swarm while it waits, and
-fleets of simulated vehicles on free ports for a MAVLink client under test.
+"""Test helpers: a pymavlink ground station that steps a lockstep swarm while it waits, fleets
+of simulated vehicles on free ports for a MAVLink client under test, and waits on conditions.
 
 Used by the project's tests and by the pytest plugin (:mod:`fake_autopilot.pytest_plugin`);
 handy in scripts that drive the simulated vehicles too.
@@ -28,6 +28,33 @@ def free_udp_port() -> int:
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+def wait_until(cond: Callable[[], Any], timeout: float = 10.0, what: str = "", poll: float = 0.02) -> Any:
+    """The first true value of ``cond()``, called every ``poll`` s; AssertionError after ``timeout`` s."""
+    end = time.monotonic() + timeout
+    while True:
+        got = cond()
+        if got:
+            return got
+        assert time.monotonic() < end, f"timed out after {timeout:g} s waiting for {what or cond}"
+        time.sleep(poll)
+
+
+def holds_for(cond: Callable[[], Any], seconds: float, what: str = "", clock: Callable[[], float] = time.monotonic,
+              step: Callable[[], None] | None = None, poll: float = 0.02, timeout: float = 30.0) -> None:
+    """Assert ``cond()`` stays true until ``clock`` has advanced ``seconds`` (``step()`` between checks)."""
+    start = clock()
+    end, wall_end = start + seconds, time.monotonic() + timeout
+    while True:
+        now = clock()
+        assert cond(), f"no longer true after {now - start:g} of {seconds:g} s: {what or cond}"
+        if now >= end:
+            return
+        assert time.monotonic() < wall_end, f"the clock did not advance {seconds:g} s within {timeout:g} s"
+        if step is not None:
+            step()
+        time.sleep(poll)
 
 
 class Ground:
@@ -367,5 +394,5 @@ class FakeFleet:
             time.sleep(poll)
 
 
-__all__ = ["Ground", "free_udp_port", "fly_up", "item", "upload", "download", "NAN", "VehicleState",
-           "FakeVehicle", "FakeFleet"]
+__all__ = ["Ground", "free_udp_port", "wait_until", "holds_for", "fly_up", "item", "upload", "download", "NAN",
+           "VehicleState", "FakeVehicle", "FakeFleet"]

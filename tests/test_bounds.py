@@ -241,8 +241,8 @@ def test_json_nesting_is_bounded():
 
 
 def test_a_swarm_at_any_speedup_stays_responsive():
-    from fake_autopilot.swarm import Swarm
-    from fake_autopilot.testing import free_udp_port
+    from fake_autopilot.swarm import MAX_ROUND_SIM_S, Swarm
+    from fake_autopilot.testing import free_udp_port, wait_until
     from fake_autopilot.vehicle import VehicleConfig
 
     swarm = Swarm(lockstep=False, speedup=1e9)
@@ -250,7 +250,9 @@ def test_a_swarm_at_any_speedup_stays_responsive():
         swarm.add(VehicleConfig(sysid=i + 1, endpoint=f"udpout:127.0.0.1:{free_udp_port()}"))
     swarm.start()
     thread = swarm._thread
-    time.sleep(0.5)
+    # the I/O thread busy with rounds of the largest size before it is asked to stop
+    wait_until(lambda: swarm.sim_time >= 3 * MAX_ROUND_SIM_S or swarm.error is not None, timeout=TIMEOUT,
+               what="three full rounds of the free-running clock")
     assert swarm._round_dt(3600.0) <= 30.0
     t0 = time.monotonic()
     swarm.stop()
@@ -261,13 +263,30 @@ def test_a_swarm_at_any_speedup_stays_responsive():
 def test_fake_autopilot_at_its_highest_speedup_stops_on_sigterm():
     import signal
 
+    import coopsearch_dialect as cd
+    from coopsearch_dialect import mavlink as mav
+    from fake_autopilot.testing import wait_until
+
+    port = _port()
+    ground = cd.connect(f"udpin:127.0.0.1:{port}")  # where vehicle 1 sends
     proc = subprocess.Popen([*FAKE, "--speedup", "1000", "--count", "3", "--quiet", "--connect",
-                             f"udpout:127.0.0.1:{_port()}"], stderr=subprocess.PIPE, text=True)
+                             f"udpout:127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True)
+
+    def clock_ms() -> int:
+        """Vehicle 1's simulated clock, asked for with REQUEST_MESSAGE (0: no answer yet)."""
+        ground.mav.command_long_send(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, mav.MAVLINK_MSG_ID_SYSTEM_TIME,
+                                     0, 0, 0, 0, 0, 0)
+        m = ground.recv_match(type="SYSTEM_TIME", blocking=True, timeout=0.2)
+        return 0 if m is None else m.time_boot_ms
+
     try:
-        time.sleep(1.5)
+        # up, its signal handlers in place, and its clock running at the full speedup
+        wait_until(lambda: proc.poll() is not None or clock_ms() >= 60_000, timeout=TIMEOUT,
+                   what="the fake autopilot's clock to pass 60 simulated seconds")
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(5) == 0, proc.stderr.read()
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        ground.close()

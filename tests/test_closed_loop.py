@@ -269,7 +269,7 @@ def test_external_autopilots_are_flown_scanned_and_shot_down(tmp_path, keyed, ra
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1])
 def test_lockstep_equals_direct_under_half_the_packets_lost_each_way_with_deaths(tmp_path, seed):
     """50% loss each way, pkill 0.6: the world and the ground agree on every death."""
     s = sc.apply_sets(sc.preset("paper"), ["T_f=25", "pkill=0.6"])

@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from fake_autopilot.testing import holds_for
 from mission_ctrl.onboard.mesh import MeshLink
 from mission_ctrl.onboard.news import StepNews, to_frames
 from sim_bridge import scenario as sc
@@ -61,8 +62,8 @@ def test_a_step_closes_when_every_planner_sent_its_news_and_each_hears_the_other
     mesh, links = mesh_team
     for i, link in enumerate(links[:2]):
         link.send(news_of(link, i, 1, (2 + 5 * i, 0)))
-    time.sleep(0.2)
-    assert mesh.counts(1) is None  # the third is still to come
+    wait_until(lambda: mesh.state.counters.received >= 2)  # both news taken in
+    holds_for(lambda: mesh.counts(1) is None, 0.5, "step 1 to stay open: the third is still to come")
     links[2].send(news_of(links[2], 2, 1, (12, 0)))
     wait_until(lambda: mesh.counts(1) is not None)
     assert mesh.counts(1) == (3, 6)

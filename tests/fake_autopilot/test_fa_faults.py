@@ -6,6 +6,7 @@ import time
 
 from coopsearch_dialect import mavlink as mav
 from fake_autopilot import FaultConfig
+from fake_autopilot.testing import holds_for
 
 
 def test_latency_delays_answers(ground, make_vehicle):
@@ -21,9 +22,10 @@ def test_outage_silences_the_link_for_its_simulated_interval(ground, make_vehicl
     v = make_vehicle(faults=FaultConfig(outages=((5.0, 10.0),)))
     swarm.run_for(5.5 - swarm.sim_time)
     ground.drain()
-    swarm.run_for(4.0)
-    time.sleep(0.3)
-    assert [m for m in ground.drain() if m.get_srcSystem() == v.sysid] == []
+    # silence from the vehicle through 4 more simulated seconds, stepped 0.1 s at a time
+    holds_for(lambda: [m for m in ground.drain() if m.get_srcSystem() == v.sysid] == [], 4.0,
+              "no message from the vehicle during the outage", clock=lambda: swarm.sim_time,
+              step=lambda: swarm.step(0.1))
     assert v.stats["tx_dropped_outage"] > 0
     swarm.run_for(1.0)
     assert ground.wait("HEARTBEAT", timeout=2) is not None

@@ -9,6 +9,7 @@ import pytest
 import coopsearch_dialect as cd
 from coopsearch_dialect import mavlink as mav
 from fake_autopilot import FaultConfig
+from fake_autopilot.testing import holds_for
 
 M = mav
 
@@ -56,7 +57,7 @@ def test_no_scan_lost_and_none_counted_twice_under_loss(ground, make_vehicle, lo
             rx.handle(m)
         time.sleep(0.01)
     assert v.sensor.unacked == 0
-    assert v.stats["scans_retransmitted"] > 0 and rx.duplicates >= 0
+    assert v.stats["scans_retransmitted"] > 0 and rx.duplicates > 0  # lost acks: copies seen again
     assert rx.delivered == n
 
 
@@ -83,8 +84,8 @@ def test_kill_sends_final_heartbeat_and_statustext_then_silence(ground, make_veh
     assert texts and "shot down" in texts[-1].text
     swarm.run_for(5.0)
     ground.mav.command_long_send(2, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
-    time.sleep(1.2)
-    assert ground.drain() == []  # nothing from any component, even when asked
+    # nothing from any component, even when asked, for longer than a wall-clock heartbeat period
+    holds_for(lambda: ground.drain() == [], 1.5, "silence from the dead vehicle")
     assert not v.alive and v.sensor.report(1, 1, False) == -1
 
 

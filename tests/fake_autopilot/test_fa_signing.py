@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import hashlib
 import socket
-import time
 
 from coopsearch_dialect import mavlink as mav
 from fake_autopilot.link import load_signing_key, signing_now
+from fake_autopilot.testing import wait_until
 
 M = mav
 KEY = hashlib.sha256(b"coopsearch test key").digest()
@@ -48,11 +48,11 @@ def test_replayed_signed_frame_is_rejected(ground, make_vehicle):
     buf = frame.pack(packer)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.sendto(buf, v.link.local_address)
-    time.sleep(0.2)
-    assert v.armed
+    wait_until(lambda: v.armed, what="the signed ARM command to arm the vehicle")
     v.disarm()
     s.sendto(buf, v.link.local_address)  # the same frame again
-    time.sleep(0.3)
+    # until the vehicle has taken the frame in: armed again, or the replay rejected
+    wait_until(lambda: v.armed or v.stats["rx_rejected_replay"], what="the replayed frame to be handled")
     s.close()
     assert not v.armed and v.stats["rx_rejected_replay"] == 1
 

@@ -9,7 +9,7 @@ import pytest
 from coopsearch_dialect import mavlink as mav
 from fake_autopilot import Swarm, VehicleConfig
 from fake_autopilot import flavours as fl
-from fake_autopilot.testing import Ground, free_udp_port
+from fake_autopilot.testing import Ground, free_udp_port, holds_for, wait_until
 
 
 def _fly_far(v):
@@ -22,8 +22,9 @@ def test_lockstep_time_moves_only_on_step_and_callbacks_see_every_substep(swarm)
     v = swarm.add(VehicleConfig(sysid=1, endpoint=f"udpout:127.0.0.1:{free_udp_port()}"))
     ticks = []
     swarm.on_tick(lambda s, dt: ticks.append((s.sim_time, dt)))
-    time.sleep(0.3)
-    assert v.sim_time == 0.0 and swarm.sim_time == 0.0
+    # the I/O thread runs, and for half a wall second the clock stays where it is
+    holds_for(lambda: v.sim_time == 0.0 and swarm.sim_time == 0.0 and not ticks, 0.5,
+              "the lockstep clock to stay at 0 between steps")
     swarm.step(1.0)
     assert len(ticks) == 10 and all(abs(dt - 0.1) < 1e-9 for _, dt in ticks)
     assert abs(swarm.sim_time - 1.0) < 1e-9 and abs(v.sim_time - 1.0) < 1e-9
@@ -54,9 +55,10 @@ def test_free_running_clock_follows_speedup():
     with Swarm(lockstep=False, speedup=20.0) as s:
         s.add(VehicleConfig(sysid=1, endpoint=f"udpout:127.0.0.1:{free_udp_port()}"))
         s.start()
-        time.sleep(0.2)
+        wait_until(lambda: s.sim_time > 0.0, what="the free-running clock to start")
         t0, w0 = s.sim_time, time.monotonic()
-        time.sleep(1.0)
+        # 20 simulated seconds: one wall second at the expected rate
+        wait_until(lambda: s.sim_time - t0 >= 20.0, timeout=20.0, what="20 s of simulated time")
         rate = (s.sim_time - t0) / (time.monotonic() - w0)
     assert 16.0 <= rate <= 21.0
 
@@ -65,9 +67,16 @@ def test_heartbeats_continue_while_a_lockstep_world_is_paused(swarm):
     g = Ground(None)
     try:
         swarm.add(VehicleConfig(sysid=1, endpoint=g.endpoint))
-        time.sleep(2.6)
-        hbs = [m for m in g.drain() if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1]
-        assert len(hbs) >= 2
+        arrived = []  # wall times the autopilot's heartbeats came in
+
+        def beats() -> bool:
+            now = time.monotonic()
+            arrived.extend(now for m in g.drain() if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1)
+            return len(arrived) >= 2
+
+        wait_until(beats, what="two heartbeats of the paused vehicle", poll=0.01)
+        assert arrived[1] - arrived[0] < 2.6, f"{arrived[1] - arrived[0]:.2f} s of wall time between heartbeats"
+        assert swarm.sim_time == 0.0
     finally:
         g.close()
 
