@@ -20,6 +20,15 @@ from sim_bridge.direct import DirectRun
 PARAMS = STRATEGIES["coordinated"].params(PlannerParams(T_f=30))
 
 
+@pytest.fixture(autouse=True)
+def computed_afresh():
+    """The survival tables and the layered graph are memoised per process: each test
+    computes its own, so that it checks the computation, not what an earlier one left."""
+    co._survival_memo.clear()
+    co.layers.cache_clear()
+    yield
+
+
 def random_situation(rng, Lx, Ly, N, R=1):
     grid = make_grid(Lx, Ly)
     C = grid.n_cells
@@ -53,17 +62,24 @@ def test_survival_is_one_where_a_uav_can_stay_clear_of_threats_and_less_in_a_tra
     assert np.allclose(got, list(ref.values()), rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("Lx, Ly, N, t", [(6, 6, 3, 0), (7, 5, 2, 27), (8, 8, 4, 10), (5, 9, 3, 29)])
-def test_decisions_equal_the_straightforward_planner(Lx, Ly, N, t):
+@pytest.mark.parametrize("Lx, Ly, N, t, variant", [
+    (6, 6, 3, 0, {}), (7, 5, 2, 27, {}), (8, 8, 4, 10, {}), (5, 9, 3, 29, {}),
+    (7, 7, 3, 5, {"T": 3, "claim": 0.3, "w_f2": 1.5, "pi_v": 4.0, "w_e": 0.7, "w_t": 1.3}),
+])
+def test_decisions_and_values_equal_the_straightforward_planner(Lx, Ly, N, t, variant):
+    p = PARAMS.with_(**variant)
     rng = np.random.default_rng(Lx * 100 + Ly * 10 + N)
     for trial in range(6):
         grid, maps, committed, alive = random_situation(rng, Lx, Ly, N)
         keys = rng.random((1, N, 3))
-        got = co.coordinated_decide(grid, PARAMS, maps, committed, alive, t, keys, None, choose)
-        want = reference_coordinated(grid, PARAMS, maps.target_probability[0], maps.certainty[0],
+        got = co.coordinated_decide(grid, p, maps, committed, alive, t, keys, None, choose)
+        values: list = []
+        want = reference_coordinated(grid, p, maps.target_probability[0], maps.certainty[0],
                                      maps.confirmed[0], maps.threat[0], committed[0], alive[0],
-                                     t, keys[0])
+                                     t, keys[0], values)
         assert got[0].tolist() == want, f"trial {trial}"
+        ours = co.coordinated_values(grid, p, maps, committed, alive, t)[0]
+        np.testing.assert_allclose(ours, np.array(values), rtol=0, atol=1e-12)
 
 
 def test_a_uav_deciding_alone_decides_as_it_would_among_its_team():

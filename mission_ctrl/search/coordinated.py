@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -244,32 +244,52 @@ def new_team(grid: Grid, p: Any, maps: SearchMaps, t: int) -> Team:
                 live_levels=max(p.T_f - t - 1, 0), g=g)
 
 
-def coordinated_decide(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray,
-                       alive: np.ndarray, t: int, keys: np.ndarray, who: np.ndarray | None,
-                       choose: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
-    """The move index ``(R, n)`` of each vehicle ``who`` (default all N; ``(n,)``, or per
-    run ``(R, n)``: see :func:`.planner.of_vehicles`), the UAVs taking turns by index."""
+def turns(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray, alive: np.ndarray,
+          t: int, latest: np.ndarray) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    """The UAVs' turns by index: ``(j, runs, V)``, the three moves' values of UAV j in the
+    runs where its turn matters (``latest``: the last UAV each run decides for); after
+    each turn, j's first best path is claimed (what every later UAV can predict of it)."""
     R, N = committed.shape
     team = new_team(grid, p, maps, t)
     runs = np.arange(R)
     for j in range(N):  # every live UAV's committed next cell is as good as scanned
         live = alive[:, j]
         np.multiply.at(team.weight, (runs[live], grid.cell_of[committed[live, j]]), p.claim)
-    cols = np.broadcast_to(np.arange(N) if who is None else np.asarray(who), (R, N if who is None else np.shape(who)[-1]))
-    moves = np.zeros(cols.shape, dtype=np.int64)
-    keys = np.broadcast_to(keys, cols.shape + (3,))
-    last = int(cols.max()) if cols.size else -1
-    latest = cols.max(axis=1)  # the last UAV each run decides for: no later turns needed
+    last = int(latest.max()) if latest.size else -1
     for j in range(last + 1):
-        act = np.flatnonzero(latest >= j)  # the runs in which j's turn still matters
+        act = np.flatnonzero(latest >= j)
         V, cells, best_kid = plan(grid, p.T, committed[act, j], team, act)
-        for col in range(cols.shape[1]):
-            sel = cols[act, col] == j
-            if sel.any():
-                moves[act[sel], col] = choose(V[sel], keys[act[sel], col])
-        if j < last:  # j claims its first best path: what every later UAV can predict of it
+        yield j, act, V
+        if j < last:
             path = path_cells(p.T, committed[act, j], V.argmax(axis=1), cells, best_kid)
             live = alive[act, j] & np.isfinite(V.max(axis=1))
             for m in range(p.T):
                 np.multiply.at(team.weight, (act[live], path[live, m]), p.claim)
+
+
+def coordinated_values(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray,
+                       alive: np.ndarray, t: int) -> np.ndarray:
+    """Every UAV's three moves' values in its turn, ``(R, N, 3)`` (``-inf``: not viable)."""
+    R, N = committed.shape
+    out = np.empty((R, N, 3))
+    for j, act, V in turns(grid, p, maps, committed, alive, t, np.full(R, N - 1)):
+        out[act, j] = V
+    return out
+
+
+def coordinated_decide(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray,
+                       alive: np.ndarray, t: int, keys: np.ndarray, who: np.ndarray | None,
+                       choose: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+    """The move index ``(R, n)`` of each vehicle ``who`` (default all N; ``(n,)``, or per
+    run ``(R, n)``: see :func:`.planner.of_vehicles`), the UAVs taking turns by index."""
+    R, N = committed.shape
+    cols = np.broadcast_to(np.arange(N) if who is None else np.asarray(who),
+                           (R, N if who is None else np.shape(who)[-1]))
+    moves = np.zeros(cols.shape, dtype=np.int64)
+    keys = np.broadcast_to(keys, cols.shape + (3,))
+    for j, act, V in turns(grid, p, maps, committed, alive, t, cols.max(axis=1)):
+        for col in range(cols.shape[1]):
+            sel = cols[act, col] == j
+            if sel.any():
+                moves[act[sel], col] = choose(V[sel], keys[act[sel], col])
     return moves

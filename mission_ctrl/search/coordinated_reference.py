@@ -71,8 +71,10 @@ def best_path(grid: Grid, p: Any, state: int, depth: int, g: dict[int, float], K
 
 def reference_coordinated(grid: Grid, p: Any, P: np.ndarray, chi: np.ndarray,
                           zeta: np.ndarray, K: np.ndarray, committed: np.ndarray,
-                          alive: np.ndarray, t: int, keys: np.ndarray) -> list[int]:
-    """The move index of every vehicle (N,), deciding in turn with claims."""
+                          alive: np.ndarray, t: int, keys: np.ndarray,
+                          values_out: list | None = None) -> list[int]:
+    """The move index of every vehicle (N,), deciding in turn with claims; each vehicle's
+    three values are appended to ``values_out`` if given."""
     S = survival_table(grid, K)
     weight = {c: 1.0 for c in range(grid.n_cells)}
     for j, s in enumerate(committed):
@@ -93,6 +95,8 @@ def reference_coordinated(grid: Grid, p: Any, P: np.ndarray, chi: np.ndarray,
             v, rest = best_path(grid, p, n, 0, g, K, S, live_levels)
             values.append(v)
             paths.append([int(grid.cell_of[n])] + rest)
+        if values_out is not None:
+            values_out.append(values)
         top = max(values)
         tied = [m for m in range(3) if values[m] >= top - TIE_TOLERANCE]
         move = max(tied, key=lambda m: keys[j][m])
