@@ -38,6 +38,9 @@ def test_the_first_move_is_forward_else_the_first_viable_of_left_and_right():
     # (1, 10) heading W: f enters (0, 10) heading W (a dead end); l turns SW into (0, 9),
     # whose way on is l again, to (0, 8) heading S, down the edge: viable, l first again
     assert g.first_move(g.state(1, 10, 6)) == 0
+    # (18, 18) heading E: f enters (19, 18) heading E (a dead end), l turns NE into the
+    # corner (19, 19), from where nothing is in bounds; only r, SE into (19, 17), then S
+    assert g.first_move(g.state(18, 18, 2)) == 2
 
 
 def test_a_difference_of_a_millionth_is_not_a_tie_and_exact_ties_go_to_the_largest_key():
