@@ -6,7 +6,7 @@ import argparse
 from typing import Any
 
 from fake_autopilot.flavours import flavour_names
-from mission_ctrl.cli import CliError, add_signing_arg, endpoint, number, probability
+from mission_ctrl.cli import CliError, add_signing_arg, endpoint, integer, number, probability
 from mission_ctrl.config import ConfigError
 
 MAX_SPEEDUP = 1000.0  # the built-in vehicles keep pace to about 800x (README, Performance)
@@ -15,15 +15,7 @@ _speedup = number(0, MAX_SPEEDUP, lo_open=True)
 _latency = number(0, MAX_LATENCY_MS)
 
 
-def _count(text: str) -> int:
-    """A number of vehicles: 1..255 (the system ids there are)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if not 1 <= n <= 255:
-        raise argparse.ArgumentTypeError(f"{n}: must be in [1, 255]")
-    return n
+_count = integer(1, 255, "the system ids there are")  # a number of vehicles
 
 
 def add_mavlink_args(p: argparse.ArgumentParser) -> None:

@@ -35,7 +35,7 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from .grid import DX, DY, N_ORIENT, Grid
-from .maps import SearchMaps
+from .maps import SearchMaps, bayes_update
 from .rewards import exploration_reward, target_confirmation_reward
 
 SURVIVAL_STEPS = 40  # how far beyond its look-ahead a UAV looks for a way clear of threats
@@ -105,8 +105,7 @@ def second_scan_reward(P: np.ndarray, zeta: np.ndarray, pc: float, pf: float, be
                        pi_t: float) -> np.ndarray:
     """rho_f2: where p < beta but one detection would lift it to beta or more, the chance
     of a detection now times rho_f (eq. 17) of the cell after it."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        after = pc * P / (pc * P + pf * (1.0 - P))  # eq. 7 after a detection
+    after = bayes_update(P, True, pc, pf)  # eq. 7 after a detection
     return np.where(~zeta & (P < beta) & (after >= beta),
                     ((pc - pf) * P + pf) * ((pc - pf) * after + pf) * pi_t, 0.0)
 

@@ -69,13 +69,13 @@ class TeamKnowledge:
         return states.reshape(R * N, N), believed.reshape(R * N, N)
 
     def decide(self, committed: np.ndarray, alive: np.ndarray, t: int,
-               keys: np.ndarray) -> np.ndarray:
+               keys: np.ndarray, params: PlannerParams | None = None) -> np.ndarray:
         """Next committed states ``(R, N)``: each live UAV from its own knowledge (tie keys
-        ``(R, N, 3)``); dead ones keep theirs."""
+        ``(R, N, 3)``; ``params``: another strategy's than the team's); dead ones keep theirs."""
         R, N = self.R, self.N
         states, believed = self.views(committed, alive)
         who = np.tile(np.arange(N), R)[:, None]  # virtual run (r, i) decides for UAV i
-        d = decide(self.grid, self.params, self.maps, states, believed, t,
+        d = decide(self.grid, params or self.params, self.maps, states, believed, t,
                    keys.reshape(R * N, 1, 3), who=who)
         return d.reshape(R, N)
 

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from mission_ctrl.config import ConfigError
+from mission_ctrl.search.knowledge import TeamKnowledge
 from mission_ctrl.search.planner import decide
 from mission_ctrl.search.seeding import tie_keys
 
@@ -68,12 +69,9 @@ class Baseline:
         kn = core.knowledge
         if kn is None:
             nxt = decide(grid, params, ses.maps, committed, alive, t, keys)
-        else:  # each UAV from its own knowledge, as TeamKnowledge.decide, with our params
-            R, N = core.R, core.N
-            states, believed = kn.views(committed, alive)
-            who = np.tile(np.arange(N), R)[:, None]
-            nxt = decide(grid, params, kn.maps, states, believed, t,
-                         keys.reshape(R * N, 1, 3), who=who).reshape(R, N)
+        else:  # each UAV from its own knowledge: the class's rule (the environment puts
+            # its agents' moves in place of the instance's decide)
+            nxt = TeamKnowledge.decide(kn, committed, alive, t, keys, params)
         moves = (grid.succ[committed] == nxt[..., None]).argmax(axis=-1)
         self._moves = (tag, moves)
         return moves

@@ -25,6 +25,15 @@ def _team(core: SearchCore, episode: int
             maps.threat[episode].reshape(shape), cells)
 
 
+def frame(core: SearchCore, mode: str | None) -> str | np.ndarray | None:
+    """What ``render()`` returns in ``mode``: text, an RGB array, or nothing."""
+    if mode == "ansi":
+        return ansi(core)
+    if mode == "rgb_array":
+        return rgb_array(core)
+    return None
+
+
 def ansi(core: SearchCore, episode: int = 0) -> str:
     """A text picture: a UAV's index (mod 10), ``#`` confirmed, ``x`` threatened, ``:``
     scanned, ``.`` unscanned; a first line with t and the belief metrics."""

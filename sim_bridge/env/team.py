@@ -86,11 +86,7 @@ class TeamEnv(gymnasium.Env):
         return {k: v[0].item() for k, v in self.core.metrics().items()}
 
     def render(self) -> str | np.ndarray | None:
-        if self.render_mode == "ansi":
-            return render.ansi(self.core)
-        if self.render_mode == "rgb_array":
-            return render.rgb_array(self.core)
-        return None
+        return render.frame(self.core, self.render_mode)
 
     def close(self) -> None:
         """Nothing to release."""
