@@ -1,0 +1,173 @@
+"""The link's rules at their edges: the liveness policy's boundaries, a command that waits
+through a silence, the messages a transaction sends field by field, and the names of
+values no enum holds. Fake clock, no sockets, nothing waited for."""
+
+from ground_fakes import FakeClock, command_ack, fake_link, heartbeat
+
+from coopsearch_dialect import mavlink as M
+from mission_ctrl.link.command import CommandTx, command_name, result_name
+from mission_ctrl.link.liveness import LivenessPolicy, Loss, LossReason
+from mission_ctrl.link.mission import DownloadTx, UploadTx, mission_result_name
+
+RTL = M.MAV_CMD_NAV_RETURN_TO_LAUNCH
+FENCE = M.MAV_MISSION_TYPE_FENCE
+POLICY = LivenessPolicy(heartbeat_timeout=3.0, progress_timeout=60.0, silence_grace=6.0)
+
+
+# -- the liveness policy ----------------------------------------------------------------------
+def test_silence_is_a_loss_only_past_the_heartbeat_timeout_and_is_dated_now():
+    assert POLICY.silence(10.0, 13.0) is None
+    loss = POLICY.silence(10.0, 13.5)
+    assert loss == Loss(LossReason.SILENT, 13.5, "silent for 3 s")
+
+
+def test_a_silence_outlasts_the_grace_only_past_it():
+    silent = POLICY.silence(10.0, 13.5)  # declared at 13.5, so silent since 10.5
+    assert POLICY.silent_too_long(silent, 16.5) is None  # 6 s exactly
+    assert POLICY.silent_too_long(silent, 16.75) == Loss(LossReason.SILENT, 16.75, "silent for 6 s")
+
+
+def test_only_a_silence_can_outlast_the_grace():
+    assert POLICY.silent_too_long(None, 1e9) is None
+    assert POLICY.silent_too_long(POLICY.terminated(1.0), 1e9) is None
+    stuck = POLICY.no_progress(0.0, 61.0, "no scan of step 2")
+    assert POLICY.silent_too_long(stuck, 1e9) is None
+
+
+def test_gone_for_a_lockstep_search_is_a_termination_at_once_and_a_silence_after_the_grace():
+    terminated = POLICY.terminated(5.0)
+    assert POLICY.gone(terminated, 5.0) is terminated
+    assert POLICY.gone(None, 1e9) is None
+    silent = POLICY.silence(0.0, 3.5)
+    assert POLICY.gone(silent, 6.5) is None  # an outage, waited out
+    assert POLICY.gone(silent, 7.0).reason is LossReason.SILENT
+
+
+def test_only_a_silence_recovers():
+    assert POLICY.recovers(POLICY.silence(0.0, 4.0))
+    assert not POLICY.recovers(POLICY.terminated(0.0))
+    assert not POLICY.recovers(POLICY.no_progress(0.0, 61.0, "x"))
+
+
+def test_no_progress_is_a_loss_only_past_the_progress_timeout_and_names_what_was_awaited():
+    assert POLICY.no_progress(100.0, 160.0, "no scan of step 7") is None
+    loss = POLICY.no_progress(100.0, 160.5, "no scan of step 7")
+    assert loss == Loss(LossReason.NO_PROGRESS, 160.5, "no scan of step 7 within 60 s")
+    assert str(loss) == "no scan of step 7 within 60 s"
+
+
+# -- commands -----------------------------------------------------------------------------------
+def hear(link, fake, *msgs):
+    fake.inbox += list(msgs)
+    return link.pump(0.0)
+
+
+def test_a_command_through_silence_is_resent_while_the_vehicle_is_silent_and_succeeds_when_it_is_back():
+    clock = FakeClock(100.0)
+    with fake_link(clock=clock) as (link, fake):
+        hear(link, fake, heartbeat(1))
+        tx = link.start(CommandTx(1, RTL, timeout=0.5, retries=100, through_silence=True))
+        for _ in range(8):  # 4 s in steps of the ack timeout
+            link.pump(0.5)
+        assert link.vehicles[1].loss.reason is LossReason.SILENT
+        during = len(fake.sent_of("COMMAND_LONG", 1))
+        for _ in range(4):
+            link.pump(0.5)
+        assert not tx.done and len(fake.sent_of("COMMAND_LONG", 1)) == during + 4
+        hear(link, fake, heartbeat(1), command_ack(1, RTL))
+        assert tx.ok
+
+
+def test_a_command_through_silence_still_fails_for_a_terminated_vehicle():
+    with fake_link() as (link, fake):
+        hear(link, fake, heartbeat(1, status=M.MAV_STATE_FLIGHT_TERMINATION))
+        tx = link.start(CommandTx(1, RTL, through_silence=True))
+        link.pump(0.0)
+        assert tx.error == "MAV_CMD_NAV_RETURN_TO_LAUNCH: vehicle lost (flight termination)"
+
+
+def test_a_command_goes_to_the_autopilot_with_unused_params_nan_and_its_confirmation_capped_at_255():
+    clock = FakeClock(100.0)
+    with fake_link(clock=clock) as (link, fake):
+        link.start(CommandTx(1, RTL, params=(1.0, 2.0), timeout=0.01, retries=300))
+        for _ in range(300):
+            link.pump(0.02)
+        sent = fake.sent_of("COMMAND_LONG", 1)
+        assert len(sent) == 301
+        first = sent[0]
+        assert first.target_system == 1 and first.target_component == M.MAV_COMP_ID_AUTOPILOT1
+        assert (first.param1, first.param2) == (1.0, 2.0)
+        params = [first.param3, first.param4, first.param5, first.param6, first.param7]
+        assert all(p != p for p in params)  # NaN: unused
+        assert [m.confirmation for m in sent[254:258]] == [254, 255, 255, 255]
+        for m in sent[-3:]:  # still packs: confirmation is a uint8
+            m.pack(M.MAVLink(None, srcSystem=255))
+
+
+def test_values_no_enum_holds_are_named_by_number():
+    assert result_name(M.MAV_RESULT_DENIED) == "MAV_RESULT_DENIED"
+    assert result_name(250) == "MAV_RESULT 250"
+    assert command_name(RTL) == "MAV_CMD_NAV_RETURN_TO_LAUNCH"
+    assert command_name(64999) == "MAV_CMD 64999"
+    assert mission_result_name(M.MAV_MISSION_NO_SPACE) == "MAV_MISSION_NO_SPACE"
+    assert mission_result_name(200) == "MAV_MISSION_RESULT 200"
+
+
+# -- mission transactions -----------------------------------------------------------------------
+class _Link:
+    sysid = 255
+    vehicles: dict = {}
+
+    def __init__(self) -> None:
+        self.sent: list = []
+
+    def send(self, msg, sysid=None) -> bool:
+        self.sent.append(msg)
+        return True
+
+
+def _fence_items(n: int = 3) -> list:
+    return [M.MAVLink_mission_item_int_message(
+        0, 0, i, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 0, 0, n, 0, 0, 0,
+        473977420 + 1000 * i, 85455940, 0.0, FENCE) for i in range(n)]
+
+
+def test_a_refusal_of_ours_cancels_the_transfer_of_its_own_mission_type_on_its_vehicle():
+    link, tx = _Link(), UploadTx(7, _fence_items(), mission_type=FENCE)
+    tx.attach(link, 0.0)
+    tx.handle(M.MAVLink_mission_request_int_message(255, 190, 2, FENCE), 0.1)  # a jump
+    assert tx.done and not tx.ok
+    ack = link.sent[-1]
+    assert ack.get_type() == "MISSION_ACK"
+    assert (ack.target_system, ack.target_component) == (7, M.MAV_COMP_ID_AUTOPILOT1)
+    assert (ack.type, ack.mission_type) == (M.MAV_MISSION_OPERATION_CANCELLED, FENCE)
+
+
+def test_a_refusal_by_the_vehicle_is_not_answered_with_a_cancel():
+    link, tx = _Link(), UploadTx(7, _fence_items(), mission_type=FENCE)
+    tx.attach(link, 0.0)
+    tx.handle(M.MAVLink_mission_request_int_message(255, 190, 0, FENCE), 0.1)
+    before = len(link.sent)
+    tx.handle(M.MAVLink_mission_ack_message(255, 190, M.MAV_MISSION_NO_SPACE, FENCE), 0.2)
+    assert tx.done and tx.result == M.MAV_MISSION_NO_SPACE
+    assert len(link.sent) == before  # the vehicle ended it: nothing to cancel
+
+
+def test_a_finished_download_is_acknowledged_to_its_vehicle_for_its_mission_type():
+    link, tx = _Link(), DownloadTx(7, mission_type=FENCE)
+    tx.attach(link, 0.0)
+    tx.handle(M.MAVLink_mission_count_message(255, 190, 2, FENCE), 0.1)
+    for item in _fence_items(2):
+        tx.handle(item, 0.2)
+    assert tx.ok and len(tx.result) == 2
+    ack = link.sent[-1]
+    assert ack.get_type() == "MISSION_ACK"
+    assert (ack.target_system, ack.target_component) == (7, M.MAV_COMP_ID_AUTOPILOT1)
+    assert (ack.type, ack.mission_type) == (M.MAV_MISSION_ACCEPTED, FENCE)
+
+
+def test_a_download_answer_of_another_mission_type_is_not_ours():
+    link, tx = _Link(), DownloadTx(7, mission_type=FENCE)
+    tx.attach(link, 0.0)
+    tx.handle(M.MAVLink_mission_count_message(255, 190, 2, M.MAV_MISSION_TYPE_MISSION), 0.1)
+    assert tx.count is None and not tx.done
