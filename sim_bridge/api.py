@@ -145,7 +145,7 @@ def run(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int 
         *, steps: int | None = None, transport: str = "direct", options: Any = None,
         out: str | Path | None = None, force: bool = False,
         progress: Callable[..., None] | None = None, log: Callable[[str], None] | None = None,
-        **loop: Any) -> RunResult:
+        view: Any = None, **loop: Any) -> RunResult:
     """One mission of ``strategy``: in memory (``transport="direct"``; the same as run 0
     of an experiment with this seed) or over MAVLink (``"mavlink"``, with
     :class:`~sim_bridge.closed_loop.LoopOptions` as ``options`` or as keywords:
@@ -153,7 +153,9 @@ def run(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int 
 
     With ``out``, the folder of ``coopsearch run``; without, nothing is kept (over
     MAVLink the loop writes as it flies, into a temporary folder removed at the end).
-    ``progress(t, metrics, ...)`` is told of every step."""
+    ``progress(t, metrics, ...)`` is told of every step. ``view``: a started
+    :class:`~sim_bridge.view.server.ViewServer` that shows the run live in a browser
+    (every run with ``out`` also records ``view.jsonl.gz`` for ``coopsearch view``)."""
     s = _with(scenario, T_f=steps, seed=seed)
     sc.parse_strategy(strategy)
     opts = _loop_options(transport, options, loop)
@@ -169,14 +171,14 @@ def run(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int 
         import tempfile
 
         with tempfile.TemporaryDirectory(prefix="coopsearch-run-") as tmp:
-            summary = _fly(s, strategy, seed, Path(tmp) / "run", True, opts, record, log)
+            summary = _fly(s, strategy, seed, Path(tmp) / "run", True, opts, record, log, view)
         folder = None
     else:
         folder = None if out is None else Path(out)
         created = folder is not None and not folder.exists()
         if folder is not None:
             prepare_out(folder, force=force)
-        summary = _fly(s, strategy, seed, folder, created, opts, record, log)
+        summary = _fly(s, strategy, seed, folder, created, opts, record, log, view)
     from .output import RUN_COLUMNS
     from .networked import NET_METRICS
 
@@ -195,7 +197,8 @@ def _scalar(v: Any) -> Any:
 
 
 def _fly(s: Scenario, strategy: str, seed: int, folder: Path | None, created: bool, opts: Any,
-         record: Callable[..., None], log: Callable[[str], None] | None) -> dict:
+         record: Callable[..., None], log: Callable[[str], None] | None,
+         view: Any = None) -> dict:
     """The mission, in ``folder``; if the link could not be opened (nothing was flown),
     the files it wrote are removed again, and the folder if it was made for it."""
     from mission_ctrl.link.base import LinkError
@@ -204,9 +207,9 @@ def _fly(s: Scenario, strategy: str, seed: int, folder: Path | None, created: bo
     from .single_run import run_direct, run_mission
 
     if folder is None:
-        return run_direct(s, strategy, seed, None, record)
+        return run_direct(s, strategy, seed, None, record, view=view)
     try:
-        return run_mission(s, strategy, seed, folder, record, opts, log=log)
+        return run_mission(s, strategy, seed, folder, record, opts, log=log, view=view)
     except (EndpointError, LinkError):
         discard_unstarted(folder, created)
         raise

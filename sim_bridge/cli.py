@@ -11,6 +11,7 @@ Subcommands:
   scenario    print a resolved scenario as TOML (a starting point for --scenario FILE),
               or list the presets (--list)
   onboard     one vehicle's companion planner (no central planner)
+  view        replay a finished run in the browser (a live run: run --view PORT)
 
 The options are defined in :mod:`.cli_parser`; the ground side's own commands (upload,
 download) come from :mod:`mission_ctrl.cli`. Bad input (a scenario that breaks a rule, a
@@ -37,6 +38,7 @@ from .cli_parser import build_parser as _build
 from .folders import new_folder_name
 from .output import plot_warning
 from .stopping import EXIT_TERMINATED, Terminated, sigterm_raises
+from .view.command import after_run, cmd_view, start_view
 
 
 def _resolve(args: argparse.Namespace, **extra: Any) -> sc.Scenario:
@@ -144,11 +146,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         if bar.disable and not args.quiet and (t % 25 == 0 or t == T_f):
             print(f"step {t}/{T_f}  {post}  {extra}".rstrip(), flush=True)
 
+    view = start_view(args.view)
     try:
         res = api.run(s, args.strategy, transport=args.transport, options=loop_options(args),
                       out=_out(args, getattr(args, "kind", "run")), force=args.force,
-                      progress=on_step,
+                      progress=on_step, view=view,
                       log=None if args.quiet else (lambda m: progress.bar.write(f"  {m}")))
+    except BaseException:
+        if view is not None:
+            view.stop()
+        raise
     finally:
         progress.close()
     summary, f = res.summary, res.final
@@ -158,7 +165,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{f['uncertainty']:.4f}  alive {f['alive']}/{res.scenario.search.N}"
     )
     print(f"wrote {res.out}/: run.csv summary.json config.toml map.png status.json, vehicle-N.plan "
-          f"/ .waypoints (flown paths) and search.geojson")
+          f"/ .waypoints (flown paths), search.geojson and view.jsonl.gz")
+    after_run(view, res.out)
     if res.error:
         print(f"coopsearch: error: {res.error}", file=sys.stderr)
         return 1
@@ -209,7 +217,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 COMMANDS = {"experiment": _stoppable(cmd_experiment), "run": _stoppable(cmd_run),
             "demo": _stoppable(cmd_demo), "sweep": cmd_sweep, "plan": cmd_plan,
-            "scenario": cmd_scenario}
+            "scenario": cmd_scenario, "view": cmd_view}
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -79,6 +79,15 @@ def _add_experiment(sub, run: Command) -> None:
     p.set_defaults(func=run)
 
 
+def _add_view(p: argparse.ArgumentParser) -> None:
+    from .view.command import view_address
+
+    p.add_argument("--view", type=view_address, metavar="[HOST:]PORT",
+                   help="watch the run live in a browser: serve the page at this port (host "
+                   "127.0.0.1 unless given; port 0: any free one) and say its URL (default: "
+                   "none; every run records view.jsonl.gz for coopsearch view DIR)")
+
+
 def _add_run_and_demo(sub, run: Command, demo: Command) -> None:
     p = sub.add_parser(
         "run", help="fly one search mission and write its folder",
@@ -96,6 +105,7 @@ def _add_run_and_demo(sub, run: Command, demo: Command) -> None:
                    help="direct: world and planner in memory; mavlink: fly autopilots over "
                    "MAVLink (the built-in fake ones, or --connect)")
     add_mavlink_args(p)
+    _add_view(p)
     _add_out(p)
     _add_quiet(p)
     p.set_defaults(func=run)
@@ -110,6 +120,7 @@ def _add_run_and_demo(sub, run: Command, demo: Command) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the mission")
     _steps(p)
     add_mavlink_args(p)
+    _add_view(p)
     _add_out(p)
     _add_quiet(p)
     p.set_defaults(func=demo, strategy="cooperative", transport="mavlink")
@@ -180,7 +191,7 @@ def _explain(parser: argparse.ArgumentParser, option: str, text: str) -> None:
 
 
 SUBCOMMANDS = ("experiment", "run", "demo", "sweep", "plan", "upload", "download", "onboard",
-               "scenario")
+               "scenario", "view")
 
 
 def build_parser(commands: Mapping[str, Command], only: str | None = None) -> argparse.ArgumentParser:
@@ -214,5 +225,9 @@ def build_parser(commands: Mapping[str, Command], only: str | None = None) -> ar
         _explain(sub.choices["onboard"], "--seed", "default: the scenario's seed key")
     if "scenario" in wanted:
         _add_scenario(sub, commands["scenario"])
+    if "view" in wanted:
+        from .view.command import add_view_command
+
+        add_view_command(sub, commands["view"])
     show_defaults(parser)
     return parser

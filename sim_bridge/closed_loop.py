@@ -29,6 +29,8 @@ from .output import RUN_COLUMNS, RunWriter, plot_map, write_flown_paths
 from .radio import CommConfig, Radio, comm_of, split_variant
 from .scenario import Scenario
 from .vehicles import FreeRunning, Lockstep, open_vehicles
+from .view.frame import scene
+from .view.tap import ViewTap, link_of
 from .world import SimWorld
 
 
@@ -147,6 +149,16 @@ def _summary_extra(source, link: GroundLink, ctl: SearchController, opts: LoopOp
     }
 
 
+def _view_tap(flight: _Flight, clock: str, out: Path, view: Any) -> tuple[ViewTap, Any]:
+    """The view's hook on a MAVLink run, and each UAV's own maps under the networked model."""
+    world, net = flight.sim.worlds[0], flight.network
+    sc = scene(flight.grid, flight.s, world.threats, world.target_mask,
+               strategy=flight.strategy, seed=flight.seed, transport=f"mavlink ({clock})",
+               folder=str(out), own_maps=net is not None)
+    own = None if net is None else (lambda i: net.knowledge.maps_of(0, i))
+    return ViewTap(out, sc, world.target_mask, view), own
+
+
 def _ground_link(sysids: list[int], opts: LoopOptions) -> tuple[GroundLink, list[int]]:
     """The ground's link, one loopback port per vehicle (told to ``opts.on_ports``)."""
     link = GroundLink(["udpin:127.0.0.1:0" for _ in sysids], team=sysids, forward=opts.gcs,
@@ -164,14 +176,11 @@ def run_mavlink(
     out: Path,
     opts: LoopOptions | None = None,
     progress: Callable[[int, dict, str], None] | None = None,
-    log: Callable[[str], None] | None = None,
+    log: Callable[[str], None] | None = None, view: Any = None,
 ) -> dict:
-    """Fly one mission over MAVLink; write ``out``.
-
-    With ``opts.connect`` the vehicles are the external autopilots heard at those
-    endpoints (N = their number, ``opts.vehicles`` if given; free-running); otherwise
-    built-in fake autopilots.
-    """
+    """Fly one mission over MAVLink; write ``out``. With ``opts.connect`` the vehicles are
+    the external autopilots heard at those endpoints (N = their number, ``opts.vehicles``
+    if given; free-running); otherwise built-in fake autopilots. ``view``: a live view."""
     opts = opts or LoopOptions()
     s, sim, source = open_vehicles(scenario.for_run(strategy, seed), seed, opts)
     comm = comm_of(s.comm, strategy)
@@ -185,9 +194,11 @@ def run_mavlink(
     cfg = _control_config(source, opts)
     ctl = SearchController(link, s.geo(), flight.session, source.sysids, flight.keys,
                            s.search.T_f, cfg, network=flight.network)
+    tap, own = _view_tap(flight, source.clock_name, out, view)
 
     def on_step(t: int, ses: SearchSession, rep: StepReport) -> None:
         m = flight.on_step(t, ses, rep)
+        tap.step(t, ses, m, link=link_of(link.counters, late=ctl.late), own=own)
         if progress:
             c = link.counters
             progress(t, m, f"late {rep.late} rx {c.received} bad {c.bad_data}")
@@ -211,6 +222,7 @@ def run_mavlink(
         source.stop()
         link.close()
         writer.close()
+        tap.close()
         extra = _summary_extra(source, link, ctl, opts, strategy, seed, s.search.T_f,
                                time.perf_counter() - t0, error)
         summary = flight.finish(ctl, extra, opts.autopilot)

@@ -11,7 +11,7 @@ from mission_ctrl.plans.formats import mission_formats
 # the files a run, an experiment, a plan or a sweep writes in its folder (and vehicle-N.*)
 OUTPUT_FILES = ("status.json", "config.toml", "run.csv", "summary.json", "map.png", "map-own.png",
                 "search.geojson", "summary.csv", "runs.csv", "figures.png", "sweep.csv",
-                "sweep.png", "vary.json")
+                "sweep.png", "vary.json", "view.jsonl.gz")
 
 
 _VEHICLE_FILE = re.compile(r"vehicle-\d+(\.[a-z]+)$")

@@ -35,6 +35,8 @@ from .output import RUN_COLUMNS, RunWriter, plot_map, write_flown_paths
 from .radio import comm_of, split_variant
 from .scenario import Scenario
 from .vehicles import open_vehicles
+from .view.frame import scene
+from .view.tap import ViewTap, link_of
 from .world import SimWorld
 
 START_TIMEOUT = 60.0  # s for a companion to open its autopilot link
@@ -149,8 +151,8 @@ def _watching_link(sysids: list[int], key: bytes | None) -> GroundLink:
 
 def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: Any,
                 progress: Callable[[int, dict, str], None] | None = None,
-                log: Callable[[str], None] | None = None) -> dict:
-    """Fly one mission with a companion planner per vehicle; write ``out``."""
+                log: Callable[[str], None] | None = None, view: Any = None) -> dict:
+    """Fly one mission with a companion planner per vehicle; write ``out``; ``view`` it."""
     s, sim, source = open_vehicles(scenario.for_run(strategy, seed), seed, opts)
     q, comm = s.search, comm_of(s.comm, strategy)
     try:
@@ -167,6 +169,7 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
     watcher = Watcher(link, session, source.sysids, q.T_f,
                       ControlConfig(step_timeout=opts.step_timeout),
                       closed=lambda k: _news_in(mesh, session, k), last_word=source.strict)
+    tap = _view_tap(s, strategy, seed, sim, session, source.clock_name, out, view)
 
     def on_step(t: int, ses: SearchSession, rep: StepReport, local_u: float) -> None:
         m = ses.metrics(sim.is_target)
@@ -175,6 +178,7 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
             m["local_uncertainty"] = [local_u]
             m["messages_sent"], m["messages_delivered"] = [sent], [delivered]
         writer.row(t, m)
+        tap.step(t, ses, m, link=_links(link, mesh))
         if progress:
             progress(t, m, f"mesh rx {mesh.state.counters.received}")
 
@@ -201,9 +205,24 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
         mesh.close()
         link.close()
         writer.close()
+        tap.close()
         summary = _finish(s, strategy, seed, sim, session, watcher, mesh, writer, source,
                           time.perf_counter() - t0, error or source.error, codes)
     return summary
+
+
+def _links(link: GroundLink, mesh: SimMesh) -> dict[str, int]:
+    return {**link_of(link.counters), **link_of(mesh.state.counters, "mesh_")}
+
+
+def _view_tap(s: Scenario, strategy: str, seed: int, sim: SimWorld, ses: SearchSession,
+              clock: str, out: Path, view: Any) -> ViewTap:
+    """The view's hook on the ground's watch (each UAV's own maps are in its companion)."""
+    world = sim.worlds[0]
+    sc = scene(ses.grid, s, world.threats, world.target_mask, strategy=strategy, seed=seed,
+               transport=f"mavlink ({clock}), onboard planners", folder=str(out),
+               own_maps=False)
+    return ViewTap(out, sc, world.target_mask, view)
 
 
 def _finish(s: Scenario, strategy: str, seed: int, sim: SimWorld, ses: SearchSession,

@@ -19,6 +19,8 @@ from .networked import NET_METRICS, NetworkedRun
 from .output import RUN_COLUMNS, RunWriter, plot_map, set_status, write_flown_paths
 from .scenario import Scenario
 from .stopping import Terminated, stop_reason
+from .view.frame import scene
+from .view.tap import ViewTap
 
 
 def guarded(out: Path, run: Callable[[], Any]) -> Any:
@@ -36,18 +38,19 @@ def guarded(out: Path, run: Callable[[], Any]) -> Any:
 
 def run_mission(scenario: Scenario, strategy: str, seed: int, out: Path,
                 progress: Callable[..., None] | None = None, opts: Any = None,
-                log: Callable[[str], None] | None = None) -> dict:
+                log: Callable[[str], None] | None = None, view: Any = None) -> dict:
     """One mission: direct (``opts`` None) or over MAVLink with these LoopOptions; its
-    folder's status.json says at the end whether it completed."""
+    folder's status.json says at the end whether it completed. ``view``: a started
+    :class:`~sim_bridge.view.server.ViewServer` that shows it live."""
     if opts is None:
-        return run_direct(scenario, strategy, seed, out, progress)
+        return run_direct(scenario, strategy, seed, out, progress, view=view)
     from .closed_loop import run_mavlink
     from .onboard_run import run_onboard
 
     fly = run_onboard if opts.planners == "onboard" else run_mavlink
     try:
         summary = guarded(out, lambda: fly(scenario, strategy, seed, out, opts, progress,
-                                           log=log))
+                                           log=log, view=view))
     except Terminated:
         _note_in_summary(out, error="terminated")  # the loop knows Ctrl-C only
         raise
@@ -72,9 +75,12 @@ def run_direct(
     seed: int,
     out: Path | None,
     progress: Callable[[int, dict], None] | None = None,
+    view: Any = None,
+    record: bool = True,
 ) -> dict:
     """Fly one direct run; returns the summary written to ``summary.json`` (``out`` None:
-    the same summary, and no file written)."""
+    the same summary, and no file written). ``view``: a live view server; ``record``:
+    write ``view.jsonl.gz`` (off only to measure what it costs)."""
     s = scenario.for_run(strategy, seed)
     run = make_run(s, strategy, [0], seed)
     networked = isinstance(run, NetworkedRun)
@@ -85,11 +91,14 @@ def run_direct(
     grid, ses = run.grid, run.session
     cells = [[int(grid.cell_of[ses.fleet.current[0, i]])] for i in range(N)]
     death = [None] * N
+    tap = _direct_tap(run, strategy, seed, out, view, record)
+    own = (lambda i: run.knowledge.maps_of(0, i)) if networked else None
     t0 = time.perf_counter()
     error = None
     try:
         m = run.metrics()
         writer.row(0, m)
+        tap.step(0, ses, m, own=own)
         if progress:
             progress(0, m)
         for t in range(T_f):
@@ -102,6 +111,7 @@ def run_direct(
                         death[i] = t + 1
             m = run.metrics()
             writer.row(t + 1, m)
+            tap.step(t + 1, ses, m, own=own)
             if progress:
                 progress(t + 1, m)
     except KeyboardInterrupt as e:
@@ -112,11 +122,22 @@ def run_direct(
         raise
     finally:
         writer.close()
+        tap.close()
         summary = _finish(run, writer, strategy, seed, cells, death,
                           time.perf_counter() - t0, error)
         if out is not None:
             finish_status(out, error)
     return summary
+
+
+def _direct_tap(run: DirectRun, strategy: str, seed: int, out: Path | None, view: Any,
+                record: bool) -> ViewTap:
+    """The view's hook on a direct run."""
+    world = run.worlds[0]
+    sc = scene(run.grid, run.scenario, world.threats, run.is_target[0], strategy=strategy,
+               seed=seed, transport="direct", folder=None if out is None else str(out),
+               own_maps=isinstance(run, NetworkedRun))
+    return ViewTap(out, sc, run.is_target[0], view, record)
 
 
 def finish_status(out: Path, error: str | None) -> None:
