@@ -153,3 +153,26 @@ def test_a_three_step_look_ahead_value_worked_by_hand():
     v = _one_uav(g, g.state(6, 6, 0), 3, [((3, 9), 0.0)], K_cells=[((4, 8), 0.2)])
     assert v.tolist() == pytest.approx([1.2, 1.0, 1.0], abs=1e-12)
     assert math.isclose(v.max(), 1.2)
+
+
+def test_the_metrics_of_each_run_are_counted_from_its_own_maps():
+    """Three runs of two UAVs on a 6x6 grid (36 cells), maps set by hand: the counts below
+    are read off the cells set, not computed by the code under test."""
+    from mission_ctrl.search.session import SearchSession
+
+    grid = make_grid(6, 6)
+    ses = SearchSession(grid, PlannerParams(), np.zeros((3, 36)), 2)
+    is_target = np.zeros((3, 36), dtype=bool)
+    is_target[:, [1, 2, 3]] = True
+    ses.maps.confirmed[0, [1, 2, 10]] = True  # 2 true, 1 false
+    ses.maps.confirmed[1, [20]] = True  # 0 true, 1 false
+    ses.maps.certainty[0, :18] = 0.5  # U = (18 x 0.5 + 18) / 36 = 0.75
+    ses.maps.certainty[2, :] = 1.0  # U = 0
+    ses.fleet.alive[1, 0] = False
+    ses.fleet.alive[2, :] = False
+    m = ses.metrics(is_target)
+    assert m["found"].tolist() == [3, 1, 0]
+    assert m["true"].tolist() == [2, 0, 0]
+    assert m["false"].tolist() == [1, 1, 0]
+    assert m["uncertainty"].tolist() == [0.75, 1.0, 0.0]
+    assert m["alive"].tolist() == [2, 1, 0]
