@@ -171,3 +171,101 @@ def test_a_download_answer_of_another_mission_type_is_not_ours():
     tx.attach(link, 0.0)
     tx.handle(M.MAVLink_mission_count_message(255, 190, 2, M.MAV_MISSION_TYPE_MISSION), 0.1)
     assert tx.count is None and not tx.done
+
+
+def _request(seq: int, mtype: int = FENCE, kind: str = "int"):
+    make = M.MAVLink_mission_request_int_message if kind == "int" else M.MAVLink_mission_request_message
+    return make(255, 190, seq, mtype)
+
+
+def test_a_fence_upload_and_download_carry_the_fence_type_and_the_given_component_throughout():
+    items = _fence_items(3)
+    link, up = _Link(), UploadTx(7, items, mission_type=FENCE, compid=M.MAV_COMP_ID_MISSIONPLANNER)
+    up.attach(link, 0.0)
+    up.handle(_request(0, M.MAV_MISSION_TYPE_MISSION), 0.05)  # another type's: not ours
+    assert [m.get_type() for m in link.sent] == ["MISSION_COUNT"]
+    for seq in range(3):
+        up.handle(_request(seq), 0.1 * (seq + 1))
+    up.handle(M.MAVLink_mission_ack_message(255, 190, M.MAV_MISSION_ACCEPTED, FENCE), 0.5)
+    assert up.ok
+    down_link, down = _Link(), DownloadTx(7, mission_type=FENCE, compid=M.MAV_COMP_ID_MISSIONPLANNER)
+    down.attach(down_link, 0.0)
+    down.handle(M.MAVLink_mission_count_message(255, 190, 3, FENCE), 0.1)
+    for it in items:
+        down.handle(it, 0.2)
+    assert down.ok and [m.seq for m in down.result] == [0, 1, 2]
+    for m in link.sent + down_link.sent:
+        assert m.mission_type == FENCE, m.get_type()
+        assert (m.target_system, m.target_component) == (7, M.MAV_COMP_ID_MISSIONPLANNER)
+    assert [m.get_type() for m in down_link.sent] == [
+        "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST_INT", "MISSION_REQUEST_INT",
+        "MISSION_ACK"]
+
+
+def test_an_upload_answers_the_legacy_mission_request_too():
+    link, tx = _Link(), UploadTx(7, _fence_items(2), mission_type=FENCE)
+    tx.attach(link, 0.0)
+    tx.handle(_request(0, kind="legacy"), 0.1)
+    tx.handle(_request(1, kind="legacy"), 0.2)
+    assert [m.get_type() for m in link.sent] == ["MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM_INT"]
+
+
+def test_an_empty_download_completes_on_the_count_and_a_one_item_one_on_its_item():
+    link, empty = _Link(), DownloadTx(7)
+    empty.attach(link, 0.0)
+    empty.handle(M.MAVLink_mission_count_message(255, 190, 0, 0), 0.1)
+    assert empty.ok and empty.result == []
+    assert [m.get_type() for m in link.sent] == ["MISSION_REQUEST_LIST", "MISSION_ACK"]
+    link, one = _Link(), DownloadTx(7)
+    one.attach(link, 0.0)
+    one.handle(M.MAVLink_mission_count_message(255, 190, 1, 0), 0.1)
+    assert not one.done
+    item = _fence_items(1)[0]
+    item.mission_type = 0
+    one.handle(item, 0.2)
+    assert one.ok and len(one.result) == 1
+
+
+def test_the_upload_refusals_say_exactly_what_was_asked_and_what_was_due():
+    link, tx = _Link(), UploadTx(7, _fence_items(3), mission_type=FENCE)
+    tx.attach(link, 0.0)
+    tx.handle(_request(0), 0.1)
+    tx.handle(_request(5), 0.2)
+    assert tx.error == ("mission upload: the vehicle requested item 5, but the mission has 3 items "
+                        "(items 0..2; expected item 1)")
+    assert tx.retryable is True
+    link, tx = _Link(), UploadTx(7, _fence_items(3), mission_type=FENCE)
+    tx.attach(link, 0.0)
+    tx.handle(_request(2), 0.1)  # a jump before anything was sent: no repeat to allow
+    assert tx.error == "mission upload: the vehicle requested item 2, expected item 0"
+
+
+def test_a_download_item_past_the_count_says_how_many_items_there_are():
+    for seq, what in ((3, " of a 3-item mission"), (2, "")):
+        link, tx = _Link(), DownloadTx(7, mission_type=FENCE)
+        tx.attach(link, 0.0)
+        tx.handle(M.MAVLink_mission_count_message(255, 190, 3, FENCE), 0.1)
+        tx.handle(_fence_items(4)[seq], 0.2)
+        assert tx.error == f"mission download: the vehicle sent item {seq}{what}, expected item 0"
+
+
+def test_an_upload_that_hears_nothing_gives_up_naming_the_time_and_may_not_be_retried():
+    link, tx = _Link(), UploadTx(7, _fence_items(2), mission_type=FENCE)
+    tx.attach(link, 10.0)
+    t = 10.0
+    while not tx.done:
+        t += 0.25
+        tx.tick(t)
+    assert tx.error.startswith("mission upload: no MISSION_REQUEST_INT 0 (MISSION_COUNT sent ")
+    assert tx.error.endswith(f" times in {t - 10.0:.1f} s)")
+    assert tx.retryable is False
+
+
+def test_a_mission_item_is_made_from_degrees_and_metres_with_the_protocols_defaults():
+    from mission_ctrl.link.mission import item_int
+
+    m = item_int(3, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT, (2.0,),
+                 47.3977420, 8.5455940, 20.0)
+    assert (m.seq, m.current, m.autocontinue, m.target_system, m.target_component) == (3, 0, 1, 0, 0)
+    assert (m.param1, m.param2, m.param3, m.param4) == (2.0, 0.0, 0.0, 0.0)
+    assert (m.x, m.y, m.z, m.mission_type) == (473977420, 85455940, 20.0, M.MAV_MISSION_TYPE_MISSION)

@@ -70,3 +70,41 @@ def test_a_uav_never_hears_itself_and_only_live_senders_reach_live_receivers():
     d = radio.deliveries(1, cells, senders, receivers)[0]
     expected = np.outer(senders[0], receivers[0]) & ~np.eye(N, dtype=bool)
     assert (d == expected).all()
+
+
+def test_a_euclidean_attack_region_is_the_disc_of_radius_phi_around_each_threat():
+    """One threat, phi = 2, pkill 0.3 on a 20 x 20 grid: the threat map is 0.3 on the
+    cells within distance 2 of it (13 cells with the Euclidean metric, 25 with Chebyshev)
+    and 0 elsewhere."""
+    from sim_bridge.world import World
+
+    for metric, size in (("euclidean", 13), ("chebyshev", 25)):
+        s = sc.apply_sets(sc.preset("paper"), ["Lx=20", "Ly=20", "M=1", "phi=2", "pkill=0.3",
+                                                 f"attack_metric={metric}"])
+        w = World.draw(s, 3, 0)
+        tx, ty = int(w.threats[0]) % 20, int(w.threats[0]) // 20
+        x, y = np.arange(400) % 20, np.arange(400) // 20
+        if metric == "euclidean":
+            inside = (x - tx) ** 2 + (y - ty) ** 2 <= 4
+        else:
+            inside = np.maximum(abs(x - tx), abs(y - ty)) <= 2
+        assert (w.threat == np.where(inside, 1 - (1 - 0.3), 0.0)).all()
+        if 2 <= tx <= 17 and 2 <= ty <= 17:
+            assert inside.sum() == size
+
+
+@pytest.mark.parametrize("key, value", [("comm_range", 0), ("comm_range", 0.5),
+                                        ("comm_loss", 0.0), ("comm_loss", 1.0)])
+def test_the_radios_edge_values_are_allowed(key, value):
+    CommConfig(**{key: value}).check()
+
+
+@pytest.mark.parametrize("spec, word", [("cooperative:comm_range=-1", "comm_range"),
+                                        ("cooperative:comm_loss=1.5", "comm_loss"),
+                                        ("cooperative:comm_delay=x", "comm_delay")])
+def test_a_bad_radio_key_in_a_variant_is_named(spec, word):
+    from mission_ctrl.config import ConfigError
+    from sim_bridge.radio import comm_of
+
+    with pytest.raises(ConfigError, match=word):
+        comm_of(CommConfig(), spec)
