@@ -7,6 +7,12 @@ import sys
 from collections import Counter, defaultdict
 
 
+def _row(name: str, c: Counter) -> None:
+    n = sum(c.values())
+    caught = c["killed"] + c["timeout"]
+    print(f"{name:<40} {n:>8} {c['killed']:>7} {c['timeout']:>8} {c['survived']:>9} {caught / n:>6.1%}")
+
+
 def main() -> int:
     out = subprocess.run(["mutmut", "results", "--all", "true"], capture_output=True, text=True,
                          check=False).stdout
@@ -21,15 +27,14 @@ def main() -> int:
         print("no mutation results (run `mutmut run` first)", file=sys.stderr)
         return 1
     total = Counter()
-    print(f"{'module':<40} {'mutants':>8} {'killed':>7} {'survived':>9} {'score':>7}")
+    # a mutant that makes a test hang past mutmut's timeout is caught too (CI would fail)
+    print(f"{'module':<40} {'mutants':>8} {'killed':>7} {'timeout':>8} {'survived':>9} {'score':>7}")
     for module in sorted(by_module):
         c = by_module[module]
         total += c
-        n = sum(c.values())
-        print(f"{module:<40} {n:>8} {c['killed']:>7} {c['survived']:>9} {c['killed'] / n:>6.1%}")
-    n = sum(total.values())
-    print(f"{'all':<40} {n:>8} {total['killed']:>7} {total['survived']:>9} {total['killed'] / n:>6.1%}")
-    other = {k: v for k, v in total.items() if k not in ("killed", "survived")}
+        _row(module, c)
+    _row("all", total)
+    other = {k: v for k, v in total.items() if k not in ("killed", "timeout", "survived")}
     if other:
         print("other outcomes:", ", ".join(f"{k} {v}" for k, v in sorted(other.items())))
     return 0

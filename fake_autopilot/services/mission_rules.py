@@ -21,6 +21,16 @@ POSITIONAL = {MT.MAV_CMD_NAV_WAYPOINT, MT.MAV_CMD_NAV_LOITER_UNLIM, MT.MAV_CMD_N
               MT.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, MT.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
               MT.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, MT.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
               MT.MAV_CMD_NAV_FENCE_RETURN_POINT, MT.MAV_CMD_NAV_RALLY_POINT}
+INT32 = (-2**31, 2**31 - 1)  # x, y go back to the ground as int32 (MISSION_ITEM_INT)
+
+
+def _located(it: MissionItem) -> bool:
+    """Whether the item's x, y, z are a position: a navigation item, a region of interest,
+    or a home given by its coordinates (param1 = 0; 1 means "here")."""
+    return (it.command in POSITIONAL or it.command == MT.MAV_CMD_DO_SET_ROI_LOCATION
+            or (it.command == MT.MAV_CMD_DO_SET_HOME and it.param1 == 0))
+
+
 MISSION_COMMANDS = {MT.MAV_CMD_NAV_WAYPOINT, MT.MAV_CMD_NAV_LOITER_UNLIM, MT.MAV_CMD_NAV_LOITER_TURNS,
                     MT.MAV_CMD_NAV_LOITER_TIME, MT.MAV_CMD_NAV_RETURN_TO_LAUNCH, MT.MAV_CMD_NAV_LAND,
                     MT.MAV_CMD_NAV_TAKEOFF, MT.MAV_CMD_NAV_LOITER_TO_ALT,
@@ -61,7 +71,11 @@ def validate_item(it: MissionItem, mtype: int, item0_is_home: bool) -> int:
         return MT.MAV_MISSION_UNSUPPORTED
     if it.frame not in FRAMES:
         return MT.MAV_MISSION_UNSUPPORTED_FRAME
-    if it.command in POSITIONAL and it.frame in GLOBAL_FRAMES:
+    if not (INT32[0] <= it.x <= INT32[1]):  # a legacy item's degrees beyond int32 degE7
+        return MT.MAV_MISSION_INVALID_PARAM5_X
+    if not (INT32[0] <= it.y <= INT32[1]):
+        return MT.MAV_MISSION_INVALID_PARAM6_Y
+    if _located(it) and it.frame in GLOBAL_FRAMES:
         if not (-900_000_000 <= it.x <= 900_000_000):
             return MT.MAV_MISSION_INVALID_PARAM5_X
         if not (-1_800_000_000 <= it.y <= 1_800_000_000):
