@@ -2,6 +2,7 @@
 through a silence, the messages a transaction sends field by field, and the names of
 values no enum holds. Fake clock, no sockets, nothing waited for."""
 
+import pytest
 from ground_fakes import FakeClock, command_ack, fake_link, heartbeat
 
 from coopsearch_dialect import mavlink as M
@@ -269,3 +270,21 @@ def test_a_mission_item_is_made_from_degrees_and_metres_with_the_protocols_defau
     assert (m.seq, m.current, m.autocontinue, m.target_system, m.target_component) == (3, 0, 1, 0, 0)
     assert (m.param1, m.param2, m.param3, m.param4) == (2.0, 0.0, 0.0, 0.0)
     assert (m.x, m.y, m.z, m.mission_type) == (473977420, 85455940, 20.0, M.MAV_MISSION_TYPE_MISSION)
+
+
+def test_a_transfer_that_timed_out_is_tried_once_and_a_fresh_one_is_not_retryable():
+    from mission_ctrl.link import LinkError
+    from mission_ctrl.plans.transfer import run_transfer
+
+    assert UploadTx(7, []).retryable is False and DownloadTx(7).retryable is False
+    made = []
+
+    def make():
+        made.append(DownloadTx(1))
+        return made[-1]
+
+    with fake_link() as (link, fake):
+        hear(link, fake, heartbeat(1))
+        with pytest.raises(LinkError, match=r"^vehicle 1: timed out$"):
+            run_transfer(link, make, timeout=1.0)
+    assert len(made) == 1
