@@ -270,6 +270,13 @@ def test_a_mission_item_is_made_from_degrees_and_metres_with_the_protocols_defau
     assert (m.seq, m.current, m.autocontinue, m.target_system, m.target_component) == (3, 0, 1, 0, 0)
     assert (m.param1, m.param2, m.param3, m.param4) == (2.0, 0.0, 0.0, 0.0)
     assert (m.x, m.y, m.z, m.mission_type) == (473977420, 85455940, 20.0, M.MAV_MISSION_TYPE_MISSION)
+    assert (m.frame, m.command) == (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT)
+    f = item_int(0, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, (1.0, 2.0, 3.0, 4.0),
+                 -35.0, 149.0, 5.0, mission_type=FENCE)
+    assert (f.param1, f.param2, f.param3, f.param4) == (1.0, 2.0, 3.0, 4.0)
+    assert (f.frame, f.command, f.mission_type) == (M.MAV_FRAME_GLOBAL_INT,
+                                                    M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, FENCE)
+    f.pack(M.MAVLink(None, srcSystem=255))
 
 
 def test_a_transfer_that_timed_out_is_tried_once_and_a_fresh_one_is_not_retryable():

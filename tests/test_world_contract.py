@@ -31,20 +31,25 @@ def test_the_survivors_last_scan_one_step_past_T_f_reads_the_next_draw():
 
 
 def test_one_vehicles_arrival_is_its_entry_of_everyones_and_defaults_to_the_first_run():
-    s = paper("pkill=0.9")
+    s = paper("pkill=0.5", "M=10", "phi=3")
     q = s.search
     world = SimWorld(s, seed=1, runs=[3, 5])
     alone = SimWorld(s, seed=1, runs=[3])
     rng = np.random.default_rng(0)
+    guarded = [np.flatnonzero(world.threat[r] > 0) for r in (0, 1)]  # kills are possible there
+    kills = 0
     for step in range(1, q.T_f + 2):
-        cells = rng.integers(0, q.Lx * q.Ly, size=(2, q.N))
+        cells = np.stack([rng.choice(guarded[r], size=q.N) for r in (0, 1)])
         readings, killed = world.on_arrivals(step, cells)
+        assert (killed == (world.u_threat[:, step - 1] < np.take_along_axis(world.threat, cells, 1))).all()
+        kills += int(killed.sum())
         for v in range(q.N):
             for r in (0, 1):
                 got = world.on_arrival(v, int(cells[r, v]), step, run=r)
                 assert got == (bool(readings[r, v]), bool(killed[r, v]))
             assert alone.on_arrival(v, int(cells[0, v]), step) == world.on_arrival(
                 v, int(cells[0, v]), step, run=0)
+    assert 0 < kills < 2 * q.N * (q.T_f + 1)  # both outcomes occur: the comparison is tested
 
 
 def test_a_radio_that_keeps_only_the_latest_step_refuses_an_older_one():
