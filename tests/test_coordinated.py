@@ -64,7 +64,8 @@ def test_survival_is_one_where_a_uav_can_stay_clear_of_threats_and_less_in_a_tra
 
 @pytest.mark.parametrize("Lx, Ly, N, t, variant", [
     (6, 6, 3, 0, {}), (7, 5, 2, 27, {}), (8, 8, 4, 10, {}), (5, 9, 3, 29, {}),
-    (7, 7, 3, 5, {"T": 3, "claim": 0.3, "w_f2": 1.5, "pi_v": 4.0, "w_e": 0.7, "w_t": 1.3}),
+    (7, 7, 3, 5, {"T": 3, "claim": 0.3, "w_f2": 1.5, "pi_v": 4.0, "w_e": 0.7, "w_t": 1.3,
+                  "pi_t": 1.7, "w_f": 1.2}),
 ])
 def test_decisions_and_values_equal_the_straightforward_planner(Lx, Ly, N, t, variant):
     p = PARAMS.with_(**variant)
