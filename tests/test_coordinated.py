@@ -83,6 +83,18 @@ def test_decisions_and_values_equal_the_straightforward_planner(Lx, Ly, N, t, va
         np.testing.assert_allclose(ours, np.array(values), rtol=0, atol=1e-12)
 
 
+def test_the_rewards_only_where_the_look_ahead_goes_equal_those_of_the_whole_map(monkeypatch):
+    """Large maps (a big team's own) take g cell by cell where the look-ahead goes: the
+    values are those of the whole-map rewards."""
+    rng = np.random.default_rng(11)
+    grid, maps, committed, alive = random_situation(rng, 9, 8, 4, R=3)
+    whole = co.coordinated_values(grid, PARAMS, maps, committed, alive, 4)
+    monkeypatch.setattr(co, "WHOLE_MAP_CELLS", 0)
+    lazy = co.coordinated_values(grid, PARAMS, maps, committed, alive, 4)
+    np.testing.assert_allclose(lazy, whole, rtol=0, atol=1e-12)
+    assert np.isfinite(whole).sum() > 12  # values to compare, not only -inf
+
+
 def test_a_uav_deciding_alone_decides_as_it_would_among_its_team():
     """who = one vehicle (free-running, or a UAV on its own knowledge): it takes the same
     turn, predicting the earlier UAVs, as when the whole team decides."""
