@@ -163,3 +163,21 @@ def test_paper_experiment_is_identical_on_tiled_and_dense_reach(monkeypatch):
         reach_mod.reach_for.cache_clear()
     np.testing.assert_array_equal(tiled.paths, dense.paths)
     np.testing.assert_array_equal(tiled.uncertainty, dense.uncertainty)
+
+
+@pytest.mark.parametrize("offset", [1.0, 2.5])
+def test_forces_of_runs_that_share_their_sources_equal_those_of_each_run_alone(offset):
+    """A team's own records: several runs with the same UAV states (the shared-sources
+    path); the forces, with any offset, are each run's computed alone."""
+    g = make_grid(14, 13)
+    rng = np.random.default_rng(2)
+    viable = np.flatnonzero(g.viable)
+    team = rng.choice(viable, 5, replace=False)
+    others = np.stack([team, team, np.where(np.arange(5) == 2, viable[7], team)])  # (3, 5)
+    cells = rng.integers(0, g.n_cells, size=(3, 4, 6))
+    for reach in (reach_for(14, 13), TiledReach.build(14, 13)):
+        got = reach.force_pairs(others, cells, offset)
+        for r in range(3):
+            alone = reach.force_pairs(others[r:r + 1], cells[r:r + 1], offset)
+            np.testing.assert_array_equal(got[r], alone[0])
+        assert (got > 0).any() and (got[0] <= 1 / offset).all()
