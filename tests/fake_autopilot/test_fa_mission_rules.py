@@ -1021,3 +1021,13 @@ def test_a_legacy_item_whose_degrees_do_not_fit_int32_is_refused_not_stored():
     assert validate_item(it, MISSION, False) == M.MAV_MISSION_INVALID_PARAM5_X
     it = decode_item(_legacy(47.0, -600.0, command=M.MAV_CMD_DO_CHANGE_SPEED), MISSION)
     assert validate_item(it, MISSION, False) == M.MAV_MISSION_INVALID_PARAM6_Y
+
+
+@pytest.mark.parametrize("x, y, want", [
+    (2**31 - 1, 0, M.MAV_MISSION_ACCEPTED), (-2**31, 0, M.MAV_MISSION_ACCEPTED),
+    (0, 2**31 - 1, M.MAV_MISSION_ACCEPTED), (0, -2**31, M.MAV_MISSION_ACCEPTED),
+    (2**31, 0, M.MAV_MISSION_INVALID_PARAM5_X), (-2**31 - 1, 0, M.MAV_MISSION_INVALID_PARAM5_X),
+    (0, 2**31, M.MAV_MISSION_INVALID_PARAM6_Y), (0, -2**31 - 1, M.MAV_MISSION_INVALID_PARAM6_Y),
+])
+def test_any_item_takes_exactly_the_int32_range_of_x_and_y(x, y, want):
+    assert validate_item(_it(M.MAV_CMD_DO_CHANGE_SPEED, x=x, y=y), MISSION, False) == want
