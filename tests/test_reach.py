@@ -166,18 +166,23 @@ def test_paper_experiment_is_identical_on_tiled_and_dense_reach(monkeypatch):
 
 
 @pytest.mark.parametrize("offset", [1.0, 2.5])
-def test_forces_of_runs_that_share_their_sources_equal_those_of_each_run_alone(offset):
-    """A team's own records: several runs with the same UAV states (the shared-sources
-    path); the forces, with any offset, are each run's computed alone."""
+@pytest.mark.parametrize("shared", [True, False])
+def test_forces_of_several_runs_equal_those_of_each_run_alone(offset, shared):
+    """Several runs at once: with the same UAV states (a team's own records: the
+    shared-sources path) or each its own (pair by pair); the forces, with any offset, are
+    each run's computed alone."""
     g = make_grid(14, 13)
     rng = np.random.default_rng(2)
     viable = np.flatnonzero(g.viable)
     team = rng.choice(viable, 5, replace=False)
     others = np.stack([team, team, np.where(np.arange(5) == 2, viable[7], team)])  # (3, 5)
-    cells = rng.integers(0, g.n_cells, size=(3, 4, 6))
+    if not shared:  # twelve runs, each its own team: more sources than blocks would pay for
+        others = np.stack([rng.choice(viable, 5, replace=False) for _ in range(12)])
+    R = len(others)
+    cells = rng.integers(0, g.n_cells, size=(R, 4, 6) if shared else (R, 1, 2))
     for reach in (reach_for(14, 13), TiledReach.build(14, 13)):
         got = reach.force_pairs(others, cells, offset)
-        for r in range(3):
+        for r in range(R):
             alone = reach.force_pairs(others[r:r + 1], cells[r:r + 1], offset)
             np.testing.assert_array_equal(got[r], alone[0])
         assert (got > 0).any() and (got[0] <= 1 / offset).all()
