@@ -1,6 +1,8 @@
 """Every surviving mutant of the last mutation run, one line each, with why it survives.
 
-``python scripts/mutation_survivors.py > docs/mutation-survivors.md`` after a run. The
+``python scripts/mutation_survivors.py > docs/mutation-survivors.md`` after a run
+(``python scripts/mutation_survivors.py NAMES``: the survivors named in the file NAMES, as
+re-run since; those killed then are listed apart). The
 reasons come from ``scripts/mutation_equivalents.toml``: a mutant named there, or whose
 changed line matches a pattern there, is written down with that reason; any other
 survivor is listed as "not yet looked at" and makes the script exit with status 1.
@@ -21,14 +23,26 @@ except ModuleNotFoundError:  # Python 3.10
 HERE = Path(__file__).resolve().parent
 
 
-def survivors() -> list[str]:
-    out = subprocess.run(["mutmut", "results"], capture_output=True, text=True, check=False).stdout
-    names = []
+def statuses() -> dict[str, str]:
+    out = subprocess.run(["mutmut", "results", "--all", "true"], capture_output=True, text=True,
+                         check=False).stdout
+    got = {}
     for line in out.splitlines():
         name, sep, status = line.strip().rpartition(": ")
-        if sep and status in ("survived", "no tests"):
-            names.append(name)
-    return names
+        if sep:
+            got[name] = status
+    return got
+
+
+def survivors(names_file: str | None) -> tuple[list[str], list[str]]:
+    """The survivors, and those of ``names_file`` (the survivors of an earlier whole run)
+    that a later run of just them killed."""
+    status = statuses()
+    if names_file is None:
+        return [n for n, s in status.items() if s in ("survived", "no tests")], []
+    names = [ln.strip() for ln in Path(names_file).read_text().splitlines() if ln.strip()]
+    killed = [n for n in names if status.get(n) in ("killed", "timeout")]
+    return [n for n in names if n not in killed], killed
 
 
 def change(name: str) -> tuple[str, str]:
@@ -52,7 +66,7 @@ def reason(name: str, old: str, new: str, rules: dict) -> str | None:
 
 def main() -> int:
     rules = tomllib.loads((HERE / "mutation_equivalents.toml").read_text(encoding="utf-8"))
-    names = survivors()
+    names, rechecked = survivors(sys.argv[1] if len(sys.argv) > 1 else None)
     if not names:
         print("no survivors (run `bash scripts/mutation.sh` first)", file=sys.stderr)
         return 1
@@ -71,6 +85,11 @@ def main() -> int:
         cell = f"`{old}` → `{new}`".replace("|", "\\|")
         print(f"| `{name}` | {cell} | {why} |")
     print(f"\n{len(names)} survivors, {open_} not yet looked at.")
+    if rechecked:
+        print(f"\nKilled when run again after the whole run, by tests added since "
+              f"({len(rechecked)}):\n")
+        for name in rechecked:
+            print(f"- `{name}`")
     return 1 if open_ else 0
 
 
