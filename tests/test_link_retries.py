@@ -295,3 +295,14 @@ def test_a_transfer_that_timed_out_is_tried_once_and_a_fresh_one_is_not_retryabl
         with pytest.raises(LinkError, match=r"^vehicle 1: timed out$"):
             run_transfer(link, make, timeout=1.0)
     assert len(made) == 1
+
+
+def test_a_request_past_the_end_names_the_last_item_when_everything_was_sent():
+    for sent, due in ((2, 2), (3, 2)):  # items 0..sent-1 sent; the item due, at most the last
+        link, tx = _Link(), UploadTx(7, _fence_items(3), mission_type=FENCE)
+        tx.attach(link, 0.0)
+        for seq in range(sent):
+            tx.handle(_request(seq), 0.1 * (seq + 1))
+        tx.handle(_request(5), 1.0)
+        assert tx.error == ("mission upload: the vehicle requested item 5, but the mission has 3 "
+                            f"items (items 0..2; expected item {due})")

@@ -41,3 +41,11 @@ def test_one_reading_updates_the_cell_of_run_0_by_bayes():
     assert abs(P[9] - expected) < 1e-12
     assert ses.maps.certainty[0, 9] == 0.5
     assert np.count_nonzero(P != 0.5) == 1
+
+
+def test_each_strategy_plans_with_its_own_kind_of_planner():
+    from mission_ctrl.search.planner import STRATEGIES
+
+    kinds = {name: s.params(PlannerParams()).kind for name, s in STRATEGIES.items()}
+    assert kinds == {"random": "random", "greedy": "lookahead", "cooperative": "lookahead",
+                     "coordinated": "coordinated"}
