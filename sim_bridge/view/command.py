@@ -41,12 +41,14 @@ def start_view(address: tuple[str, int] | None) -> Any:
     return server
 
 
-def _serve_until_stopped() -> None:
-    """Until Ctrl-C or SIGTERM (which end it quietly)."""
+def _serve_until_stopped(announce: str) -> None:
+    """Say ``announce``, then serve until Ctrl-C or SIGTERM (which end it quietly). The
+    handler is in place before the words go out: whoever read them may stop us at once."""
     from ..stopping import Terminated, sigterm_raises
 
     with sigterm_raises():
         try:
+            print(announce, flush=True)
             while True:
                 threading.Event().wait(3600)
         except (KeyboardInterrupt, Terminated):
@@ -66,9 +68,8 @@ def after_run(server: Any, out: Path | None) -> None:
         from .replay import load_run
 
         server.use_replay(load_run(Path(out)))
-        print(f"coopsearch: the view stays up at {server.url} (the run's replay); "
-              "Ctrl-C to end", flush=True)
-        _serve_until_stopped()
+        _serve_until_stopped(f"coopsearch: the view stays up at {server.url} (the run's "
+                             "replay); Ctrl-C to end")
     finally:
         if server is not None:
             server.stop()
@@ -105,11 +106,11 @@ def cmd_view(args: argparse.Namespace) -> int:
     except ViewError as e:
         raise _cli_error(e) from None
     info = replay.info()
-    print(f"coopsearch: replay of {args.dir} ({info['steps']} steps"
-          + (f"; {info['dropped']} malformed lines dropped" if info["dropped"] else "")
-          + f") at {server.url}; Ctrl-C to end", flush=True)
     try:
-        _serve_until_stopped()
+        _serve_until_stopped(
+            f"coopsearch: replay of {args.dir} ({info['steps']} steps"
+            + (f"; {info['dropped']} malformed lines dropped" if info["dropped"] else "")
+            + f") at {server.url}; Ctrl-C to end")
     finally:
         server.stop()
     return 0
