@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Mutation testing with the fast tests (mutmut, configured in pyproject.toml under
 # [tool.mutmut]); prints the score per module. Not part of .ci/run: the whole run takes
-# about an hour on two cores. Survivors: `mutmut results`, `mutmut show NAME`.
+# about 1.5 hours on two cores. Survivors: `mutmut results`, `mutmut show NAME`.
 #
 #   bash scripts/mutation.sh          # everything in scope
 #   bash scripts/mutation.sh core     # the planner core (mission_ctrl/search)
