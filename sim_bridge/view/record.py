@@ -19,6 +19,7 @@ import base64
 import gzip
 import io
 import json
+import os
 import time
 import zlib
 from dataclasses import dataclass, field
@@ -70,8 +71,12 @@ class Recorder:
         self._before: np.ndarray | None = None
 
     def write(self, st: StepState) -> None:
-        if self._f is None:  # no name or time in the gzip header: the same run, the same bytes
-            raw = open(self.path, "wb")
+        first = self._f is None
+        if first:  # no name or time in the gzip header: the same run, the same bytes
+            # made under a hidden name and renamed once it holds the first step, so a kill
+            # never leaves an empty file under the real one (writes go on to the same file)
+            tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+            raw = open(tmp, "wb")
             gz = gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=6, mtime=0)
             self._raw, self._f = raw, io.TextIOWrapper(gz, encoding="utf-8")
             scene = {k: v for k, v in self.scene.items() if k != "folder"}  # where it is now
@@ -84,6 +89,9 @@ class Recorder:
             self._flushed = now
             self._f.flush()
             self._f.buffer.flush()
+            self._raw.flush()
+        if first:
+            os.replace(self._raw.name, self.path)
 
     def close(self) -> None:
         if self._f is not None and not self._f.closed:
