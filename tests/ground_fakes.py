@@ -93,6 +93,20 @@ class FakeTransport:
         return [m for m, s in self.sent if m.get_type() == kind and (sysid is None or s == sysid)]
 
 
+class RecordingLink:
+    """What a transaction needs of a link, and no more: keeps what it sent."""
+
+    sysid = GCS_SYSID
+    vehicles: dict = {}
+
+    def __init__(self) -> None:
+        self.sent: list = []
+
+    def send(self, msg: Any, sysid: int | None = None) -> bool:
+        self.sent.append(msg)
+        return True
+
+
 @contextmanager
 def fake_link(team=(1,), clock: FakeClock | None = None, **kw) -> Iterator[tuple[GroundLink, FakeTransport]]:
     """A GroundLink on the fake clock whose transport is a FakeTransport (the real one's

@@ -3,7 +3,7 @@ through a silence, the messages a transaction sends field by field, and the name
 values no enum holds. Fake clock, no sockets, nothing waited for."""
 
 import pytest
-from ground_fakes import FakeClock, command_ack, fake_link, heartbeat
+from ground_fakes import FakeClock, RecordingLink, command_ack, fake_link, heartbeat
 
 from coopsearch_dialect import mavlink as M
 from mission_ctrl.link.command import CommandTx, command_name, result_name
@@ -115,18 +115,6 @@ def test_values_no_enum_holds_are_named_by_number():
 
 
 # -- mission transactions -----------------------------------------------------------------------
-class _Link:
-    sysid = 255
-    vehicles: dict = {}
-
-    def __init__(self) -> None:
-        self.sent: list = []
-
-    def send(self, msg, sysid=None) -> bool:
-        self.sent.append(msg)
-        return True
-
-
 def _fence_items(n: int = 3) -> list:
     return [M.MAVLink_mission_item_int_message(
         0, 0, i, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 0, 0, n, 0, 0, 0,
@@ -134,7 +122,7 @@ def _fence_items(n: int = 3) -> list:
 
 
 def test_a_refusal_of_ours_cancels_the_transfer_of_its_own_mission_type_on_its_vehicle():
-    link, tx = _Link(), UploadTx(7, _fence_items(), mission_type=FENCE)
+    link, tx = RecordingLink(), UploadTx(7, _fence_items(), mission_type=FENCE)
     tx.attach(link, 0.0)
     tx.handle(M.MAVLink_mission_request_int_message(255, 190, 2, FENCE), 0.1)  # a jump
     assert tx.done and not tx.ok
@@ -145,7 +133,7 @@ def test_a_refusal_of_ours_cancels_the_transfer_of_its_own_mission_type_on_its_v
 
 
 def test_a_refusal_by_the_vehicle_is_not_answered_with_a_cancel():
-    link, tx = _Link(), UploadTx(7, _fence_items(), mission_type=FENCE)
+    link, tx = RecordingLink(), UploadTx(7, _fence_items(), mission_type=FENCE)
     tx.attach(link, 0.0)
     tx.handle(M.MAVLink_mission_request_int_message(255, 190, 0, FENCE), 0.1)
     before = len(link.sent)
@@ -155,7 +143,7 @@ def test_a_refusal_by_the_vehicle_is_not_answered_with_a_cancel():
 
 
 def test_a_finished_download_is_acknowledged_to_its_vehicle_for_its_mission_type():
-    link, tx = _Link(), DownloadTx(7, mission_type=FENCE)
+    link, tx = RecordingLink(), DownloadTx(7, mission_type=FENCE)
     tx.attach(link, 0.0)
     tx.handle(M.MAVLink_mission_count_message(255, 190, 2, FENCE), 0.1)
     for item in _fence_items(2):
@@ -168,7 +156,7 @@ def test_a_finished_download_is_acknowledged_to_its_vehicle_for_its_mission_type
 
 
 def test_a_download_answer_of_another_mission_type_is_not_ours():
-    link, tx = _Link(), DownloadTx(7, mission_type=FENCE)
+    link, tx = RecordingLink(), DownloadTx(7, mission_type=FENCE)
     tx.attach(link, 0.0)
     tx.handle(M.MAVLink_mission_count_message(255, 190, 2, M.MAV_MISSION_TYPE_MISSION), 0.1)
     assert tx.count is None and not tx.done
@@ -181,7 +169,7 @@ def _request(seq: int, mtype: int = FENCE, kind: str = "int"):
 
 def test_a_fence_upload_and_download_carry_the_fence_type_and_the_given_component_throughout():
     items = _fence_items(3)
-    link, up = _Link(), UploadTx(7, items, mission_type=FENCE, compid=M.MAV_COMP_ID_MISSIONPLANNER)
+    link, up = RecordingLink(), UploadTx(7, items, mission_type=FENCE, compid=M.MAV_COMP_ID_MISSIONPLANNER)
     up.attach(link, 0.0)
     up.handle(_request(0, M.MAV_MISSION_TYPE_MISSION), 0.05)  # another type's: not ours
     assert [m.get_type() for m in link.sent] == ["MISSION_COUNT"]
@@ -189,7 +177,7 @@ def test_a_fence_upload_and_download_carry_the_fence_type_and_the_given_componen
         up.handle(_request(seq), 0.1 * (seq + 1))
     up.handle(M.MAVLink_mission_ack_message(255, 190, M.MAV_MISSION_ACCEPTED, FENCE), 0.5)
     assert up.ok
-    down_link, down = _Link(), DownloadTx(7, mission_type=FENCE, compid=M.MAV_COMP_ID_MISSIONPLANNER)
+    down_link, down = RecordingLink(), DownloadTx(7, mission_type=FENCE, compid=M.MAV_COMP_ID_MISSIONPLANNER)
     down.attach(down_link, 0.0)
     down.handle(M.MAVLink_mission_count_message(255, 190, 3, FENCE), 0.1)
     for it in items:
@@ -204,7 +192,7 @@ def test_a_fence_upload_and_download_carry_the_fence_type_and_the_given_componen
 
 
 def test_an_upload_answers_the_legacy_mission_request_too():
-    link, tx = _Link(), UploadTx(7, _fence_items(2), mission_type=FENCE)
+    link, tx = RecordingLink(), UploadTx(7, _fence_items(2), mission_type=FENCE)
     tx.attach(link, 0.0)
     tx.handle(_request(0, kind="legacy"), 0.1)
     tx.handle(_request(1, kind="legacy"), 0.2)
@@ -212,12 +200,12 @@ def test_an_upload_answers_the_legacy_mission_request_too():
 
 
 def test_an_empty_download_completes_on_the_count_and_a_one_item_one_on_its_item():
-    link, empty = _Link(), DownloadTx(7)
+    link, empty = RecordingLink(), DownloadTx(7)
     empty.attach(link, 0.0)
     empty.handle(M.MAVLink_mission_count_message(255, 190, 0, 0), 0.1)
     assert empty.ok and empty.result == []
     assert [m.get_type() for m in link.sent] == ["MISSION_REQUEST_LIST", "MISSION_ACK"]
-    link, one = _Link(), DownloadTx(7)
+    link, one = RecordingLink(), DownloadTx(7)
     one.attach(link, 0.0)
     one.handle(M.MAVLink_mission_count_message(255, 190, 1, 0), 0.1)
     assert not one.done
@@ -228,14 +216,14 @@ def test_an_empty_download_completes_on_the_count_and_a_one_item_one_on_its_item
 
 
 def test_the_upload_refusals_say_exactly_what_was_asked_and_what_was_due():
-    link, tx = _Link(), UploadTx(7, _fence_items(3), mission_type=FENCE)
+    link, tx = RecordingLink(), UploadTx(7, _fence_items(3), mission_type=FENCE)
     tx.attach(link, 0.0)
     tx.handle(_request(0), 0.1)
     tx.handle(_request(5), 0.2)
     assert tx.error == ("mission upload: the vehicle requested item 5, but the mission has 3 items "
                         "(items 0..2; expected item 1)")
     assert tx.retryable is True
-    link, tx = _Link(), UploadTx(7, _fence_items(3), mission_type=FENCE)
+    link, tx = RecordingLink(), UploadTx(7, _fence_items(3), mission_type=FENCE)
     tx.attach(link, 0.0)
     tx.handle(_request(2), 0.1)  # a jump before anything was sent: no repeat to allow
     assert tx.error == "mission upload: the vehicle requested item 2, expected item 0"
@@ -243,7 +231,7 @@ def test_the_upload_refusals_say_exactly_what_was_asked_and_what_was_due():
 
 def test_a_download_item_past_the_count_says_how_many_items_there_are():
     for seq, what in ((3, " of a 3-item mission"), (2, "")):
-        link, tx = _Link(), DownloadTx(7, mission_type=FENCE)
+        link, tx = RecordingLink(), DownloadTx(7, mission_type=FENCE)
         tx.attach(link, 0.0)
         tx.handle(M.MAVLink_mission_count_message(255, 190, 3, FENCE), 0.1)
         tx.handle(_fence_items(4)[seq], 0.2)
@@ -251,7 +239,7 @@ def test_a_download_item_past_the_count_says_how_many_items_there_are():
 
 
 def test_an_upload_that_hears_nothing_gives_up_naming_the_time_and_may_not_be_retried():
-    link, tx = _Link(), UploadTx(7, _fence_items(2), mission_type=FENCE)
+    link, tx = RecordingLink(), UploadTx(7, _fence_items(2), mission_type=FENCE)
     tx.attach(link, 10.0)
     t = 10.0
     while not tx.done:
@@ -299,7 +287,7 @@ def test_a_transfer_that_timed_out_is_tried_once_and_a_fresh_one_is_not_retryabl
 
 def test_a_request_past_the_end_names_the_last_item_when_everything_was_sent():
     for sent, due in ((2, 2), (3, 2)):  # items 0..sent-1 sent; the item due, at most the last
-        link, tx = _Link(), UploadTx(7, _fence_items(3), mission_type=FENCE)
+        link, tx = RecordingLink(), UploadTx(7, _fence_items(3), mission_type=FENCE)
         tx.attach(link, 0.0)
         for seq in range(sent):
             tx.handle(_request(seq), 0.1 * (seq + 1))

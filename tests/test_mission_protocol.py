@@ -9,6 +9,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
+from ground_fakes import RecordingLink
 
 from coopsearch_dialect import mavlink as M
 from fake_autopilot import FaultConfig, MissionFaults, Swarm, VehicleConfig
@@ -146,20 +147,6 @@ def test_each_fault_for_good_fails_in_seconds_with_one_line_naming_the_vehicle_a
 
 
 # -- the ground's rules on a fake clock ------------------------------------------------------
-class _Link:
-    """What a transaction needs of a link; keeps what it sent."""
-
-    sysid = 255
-    vehicles: dict = {}
-
-    def __init__(self) -> None:
-        self.sent: list = []
-
-    def send(self, msg, sysid=None) -> bool:
-        self.sent.append(msg)
-        return True
-
-
 def _names(msgs) -> list[str]:
     return [m.get_type() + (f" {m.seq}" if hasattr(m, "seq") else "") for m in msgs]
 
@@ -173,7 +160,7 @@ def _ack(result: int = M.MAV_MISSION_ACCEPTED):
 
 
 def _upload(n: int = 3):
-    link, tx = _Link(), UploadTx(7, mission(n))
+    link, tx = RecordingLink(), UploadTx(7, mission(n))
     tx.attach(link, 0.0)
     return link, tx
 
@@ -233,7 +220,7 @@ def test_upload_refuses_an_early_ack_as_a_failure_and_an_error_ack_at_once_by_na
 
 
 def test_download_rerequests_ignores_late_copies_and_refuses_an_item_not_asked_for():
-    link, tx = _Link(), DownloadTx(7)
+    link, tx = RecordingLink(), DownloadTx(7)
     tx.attach(link, 0.0)
     tx.handle(M.MAVLink_mission_count_message(255, 190, 3, 0), 0.1)
     tx.tick(0.1 + ITEM_RESEND)
