@@ -73,6 +73,7 @@ class DirectRun:
             s.p0, s.confirm
         )
         self.keys = np.stack([tie_keys(self.seed, int(r), s.T_f, s.N) for r in self.runs])
+        self.scans: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (runs, cells, readings)
 
     @property
     def t(self) -> int:
@@ -88,6 +89,7 @@ class DirectRun:
         alive = ses.alive
         readings, killed = self.world.on_arrivals(t + 1, cells)
         r, i = np.nonzero(alive)  # run-major, UAV order within a run
+        self.scans = (r, cells[r, i], readings[r, i])  # this step's scans, for analyses
         ses.report_scans(r, i, cells[r, i], readings[r, i])
         ses.report_loss(alive & killed)
         ses.end_step()

@@ -1,0 +1,67 @@
+"""The analysis of missed targets (docs/analysis/missed_targets.py) counts what it says."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "analysis"))
+
+import missed_targets as mt  # noqa: E402
+
+from sim_bridge import scenario as sc  # noqa: E402
+from sim_bridge.direct import DirectRun  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def params():
+    return sc.preset("paper").search.strategy_params("coordinated")
+
+
+def test_a_target_never_scanned_is_told_apart_from_one_read_low(params):
+    assert mt.kind_of_miss([], params, 0.5) == "never scanned"
+    assert mt.kind_of_miss([(7, False)], params, 0.5) == "written off"  # p 0.18
+    assert mt.kind_of_miss([(3, True), (9, False), (20, False), (31, False)], params, 0.5) \
+        == "written off"  # p 0.08: needs two detections more
+
+
+def test_a_cell_one_detection_from_confirmable_is_open(params):
+    assert mt.kind_of_miss([(7, True)], params, 0.5) == "open"  # p 0.89: one more confirms
+    assert mt.kind_of_miss([(3, True), (9, False)], params, 0.5) == "open"  # p 0.64: rho_f2
+
+
+def test_follow_up_gaps_stop_at_confirmation_and_count_to_the_end(params):
+    assert mt.follow_up_gaps([(10, True), (30, False)], params, 0.5, 250) == [20]
+    # confirmed by the second detection: what follows is no follow-up
+    assert mt.follow_up_gaps([(10, True), (12, True), (40, True)], params, 0.5, 250) == [2]
+    assert mt.follow_up_gaps([(240, True)], params, 0.5, 250) == [11]
+    assert mt.follow_up_gaps([(5, False), (9, False)], params, 0.5, 250) == []
+
+
+def test_without_kinematics_a_perfect_sensor_confirms_every_target_once_each_cell_is_seen(params):
+    perfect = replace(params, pc=1.0, pf=0.0)
+    rng = np.random.default_rng(3)
+    for by in ("g", "p"):
+        assert mt.without_kinematics(perfect, 0.5, 30, 6, 30, rng, by) == (6, 0)
+    # too few scans to see every cell: some targets stay unconfirmed
+    got = [mt.without_kinematics(perfect, 0.5, 30, 6, 10, rng)[0] for _ in range(20)]
+    assert max(got) <= 6 and min(got) < 6
+
+
+def test_the_scans_a_direct_run_reports_are_the_ones_its_maps_hold():
+    s = sc.apply_sets(sc.preset("paper"), ["runs=3", "T_f=40", "seed=4"])
+    d = DirectRun(s, "coordinated", range(3))
+    seen = mt.histories(d)
+    p, chi = d.session.params, d.session.maps.certainty
+    for r in range(3):
+        for c in range(chi.shape[1]):
+            h = seen.get((r, c), [])
+            assert chi[r, c] == pytest.approx(1 - 0.5 ** len(h))
+            assert d.session.maps.target_probability[r, c] == pytest.approx(
+                mt.posterior([b for _, b in h], p, 0.5))
+    times = [t for h in seen.values() for t, _ in h]
+    assert min(times) == 1 and max(times) == 40
