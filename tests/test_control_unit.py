@@ -257,8 +257,11 @@ def test_free_running_ignores_a_repeated_step():
     v = FakeVehicle(11)
     f = Flight([v, FakeVehicle(12)], T_f=4, strict=False)
 
-    def repeat(link):
-        if len(v.waypoints) == 2 and not link.extra and f.ctl.ignored_scans == 0:
+    sent = []
+
+    def repeat(link):  # once, with its second waypoint: the scan of step 1 again
+        if len(v.waypoints) == 2 and not sent:
+            sent.append(True)
             link.extra.append(link.scan(11, 1, v.waypoints[0].cell))
 
     f.link.on_pump = repeat
@@ -286,14 +289,21 @@ def test_free_running_counts_a_decision_not_ready_when_its_vehicle_arrived_as_la
     assert f.steps[-1][0] == 5
 
 
-@pytest.mark.xfail(strict=True, reason="FreeScheduler stamps a scan's arrival at the start of "
-                   "the loop iteration that receives it, after the previous decision, so a "
-                   "decision slower than a vehicle's flight is never counted late")
 def test_free_running_counts_a_decision_slower_than_the_flight_as_late():
     f = Flight([FakeVehicle(11, travel=0.5), FakeVehicle(12, travel=0.5)], T_f=4, strict=False)
     f.session.decide_cost = 2.0  # every decision takes 2 s, a cell 0.5 s
     f.run()
-    assert f.ctl.late > 0
+    # each scan arrives while its vehicle's next decision is still being made, and is read
+    # only after it. The scans of steps 2 and 3 are checked against decisions made in
+    # flight: all late; step 1's against the one made before take-off; step 4 needs none
+    assert f.ctl.late == 2 * 2
+
+
+def test_free_running_counts_no_decision_late_that_was_made_within_the_flight():
+    f = Flight([FakeVehicle(11, travel=0.5), FakeVehicle(12, travel=0.5)], T_f=4, strict=False)
+    f.session.decide_cost = 0.4  # a decision takes 0.4 s of a cell's 0.5 s
+    f.run()
+    assert f.ctl.late == 0 and f.steps[-1][0] == 4
 
 
 def test_free_running_removes_a_vehicle_its_link_says_lost():

@@ -265,8 +265,14 @@ class FreeScheduler:
         self.progress_at = [ctl.link.clock()] * N  # when each vehicle last reported a scan
         self.rows_done = 0
         self.lost_since_report: list[int] = []
+        self.inbox: list[tuple[Scan, float]] = []  # scans read, each with the earliest time
+        self.read_at = ctl.link.clock()  # it can have arrived (the read before)
         self.news = None if ctl.network is None else FreeNews(
             ctl.network, ctl.session.cells(), ctl.link.clock())
+
+    def _take(self, since: float) -> None:
+        self.read_at = self.ctl.link.clock()
+        self.inbox += [(scan, since) for scan in self.ctl.link.take_scans()]
 
     def _decide_for(self, i: int) -> None:
         ctl, ses = self.ctl, self.ctl.session
@@ -307,7 +313,12 @@ class FreeScheduler:
         ctl.session.advance_one(i, nxt)  # over its committed cell: it moves on at once
         self._tell(i, scan, arrived)
         ctl._send_state(i, nxt)
+        started = ctl.link.clock()
         self._decide_for(i)
+        # what came in while it was decided is told apart from what came before: a scan of
+        # vehicle i read now arrived before its decision was ready, a late one
+        ctl.link.pump(0.0)
+        self._take(started)
 
     def _check_liveness(self) -> None:
         ctl = self.ctl
@@ -332,13 +343,14 @@ class FreeScheduler:
         for i in range(ses.N):
             self._decide_for(i)
         ctl.begin()
+        self.read_at = ctl.link.clock()
         while True:
-            arrived = ctl.link.clock()
             ctl.link.pump(0.005)
+            self._take(self.read_at)
             if self.news is not None:
-                self.news.deliver_due(ctl.link.clock())
-            for scan in ctl.link.take_scans():
-                self._on_scan(scan, arrived)
+                self.news.deliver_due(self.read_at)
+            while self.inbox:
+                self._on_scan(*self.inbox.pop(0))
             self._check_liveness()
             live = np.flatnonzero(ses.alive[0])
             level = min((self.step[i] for i in live), default=ctl.T_f)
