@@ -108,6 +108,42 @@ def test_a_recording_replays_every_step_of_the_run_and_its_final_state(tmp_path)
     assert last["done"] and not replay.frame(0)["done"]
 
 
+def _maps_line_by_line(path: Path) -> list[dict[str, list[int]]]:
+    """Every step's maps, read the plain way: each line's changes applied in turn."""
+    import base64
+
+    lines = gzip.decompress(path.read_bytes()).decode().splitlines()
+    scene, maps, out = json.loads(lines[0]), {}, []
+    C = scene["Lx"] * scene["Ly"]
+    for line in lines[1:]:
+        for k, v in json.loads(line)["d"].items():
+            if isinstance(v, str):
+                maps[k] = list(base64.b64decode(v))
+            else:
+                m = maps.setdefault(k, [0] * C)
+                for c, level in zip(v[::2], v[1::2]):
+                    m[c] = level
+        out.append({k: list(v) for k, v in maps.items()})
+    return out
+
+
+def test_a_replay_rebuilds_every_steps_maps_while_holding_few_whole_ones(tmp_path):
+    from sim_bridge.view.record import KEYFRAME
+
+    api.run("paper", seed=4, steps=100, out=tmp_path / "run")
+    rec = read_recording(tmp_path / "run" / FILE)
+    plain = _maps_line_by_line(tmp_path / "run" / FILE)
+    assert len(plain) == len(rec.states) == 101
+    for i in [*range(0, 101, 7), KEYFRAME - 1, KEYFRAME, KEYFRAME + 1, 100]:
+        st = rec.step(i)
+        assert st.t == i and {k: v.tolist() for k, v in st.maps.items()} == plain[i], i
+    held = {id(a): a.nbytes for m in rec._keys for a in m.values()}
+    held.update({id(a): a.nbytes for ch in rec._changes for v in ch.values()
+                 for a in (v if isinstance(v, tuple) else (v,))})
+    whole = sum(len(v) for m in plain for v in m.values())  # every step's maps held whole
+    assert sum(held.values()) < whole / 4
+
+
 def test_a_recording_never_changes_the_runs_numbers(tmp_path):
     from sim_bridge.single_run import run_direct
 

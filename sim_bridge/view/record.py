@@ -22,7 +22,7 @@ import json
 import os
 import time
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -99,21 +99,38 @@ class Recorder:
             self._raw.close()
 
 
-def _apply(maps: dict[str, np.ndarray], d: dict[str, Any], C: int) -> dict[str, np.ndarray]:
-    out = dict(maps)
+Change = dict[str, "np.ndarray | tuple[np.ndarray, np.ndarray]"]  # a step's ``d``, read
+
+
+def _change(d: dict[str, Any], C: int) -> Change:
+    """A step's changed maps checked: whole maps, or the ``(cells, levels)`` that changed."""
+    out: Change = {}
     for k, v in d.items():
         if isinstance(v, str):
-            a = np.frombuffer(base64.b64decode(v, validate=True), dtype=np.uint8).copy()
+            a = np.frombuffer(base64.b64decode(v, validate=True), dtype=np.uint8)
             if a.size != C:
                 raise ValueError(f"map {k}: {a.size} cells, not {C}")
+            out[k] = a
         else:
             pairs = np.asarray(v, dtype=np.int64).reshape(-1, 2)
-            a = out.get(k, np.zeros(C, np.uint8)).copy()
             bad = pairs.size and (pairs.min() < 0 or pairs[:, 0].max() >= C
                                   or pairs[:, 1].max() > 255)
             if bad:
                 raise ValueError(f"map {k}: a cell or level out of range")
-            a[pairs[:, 0]] = pairs[:, 1]
+            out[k] = (pairs[:, 0].astype(np.int32), pairs[:, 1].astype(np.uint8))
+    return out
+
+
+def _apply(maps: dict[str, np.ndarray], change: Change, C: int) -> dict[str, np.ndarray]:
+    """The maps after a step's change (new arrays for the maps it changes, the others
+    shared)."""
+    out = dict(maps)
+    for k, v in change.items():
+        if isinstance(v, tuple):
+            a = out.get(k, np.zeros(C, np.uint8)).copy()
+            a[v[0]] = v[1]
+        else:
+            a = v
         out[k] = a
     return out
 
@@ -142,13 +159,38 @@ def _lines(path: Path) -> Iterator[str]:
         return
 
 
+KEYFRAME = 32  # a replay keeps the whole maps of every 32nd step and rebuilds the others
+
+
 @dataclass
 class Recording:
-    """A run's recording, read: the scene and the state of every step kept."""
+    """A run's recording, read: the scene and every step kept. The maps of step ``i`` are
+    :meth:`maps_at`; only every :data:`KEYFRAME`-th step's are held whole, so a long run
+    on a large grid replays in the memory of its changes."""
 
     scene: dict[str, Any]
-    states: list[StepState] = field(default_factory=list)
+    states: list[StepState] = field(default_factory=list)  # without their maps
     dropped: int = 0  # lines that were not step lines
+    _keys: list[dict[str, np.ndarray]] = field(default_factory=list, repr=False)
+    _changes: list[Change] = field(default_factory=list, repr=False)
+
+    def add(self, st: StepState, change: Change, maps: dict[str, np.ndarray]) -> None:
+        if len(self.states) % KEYFRAME == 0:
+            self._keys.append(maps)
+        self.states.append(st)
+        self._changes.append(change)
+
+    def maps_at(self, i: int) -> dict[str, np.ndarray]:
+        """The maps of the ``i``-th step kept, rebuilt from the keyframe before it."""
+        k = i // KEYFRAME
+        maps, C = self._keys[k], int(self.scene["Lx"]) * int(self.scene["Ly"])
+        for j in range(k * KEYFRAME + 1, i + 1):
+            maps = _apply(maps, self._changes[j], C)
+        return maps
+
+    def step(self, i: int) -> StepState:
+        """The ``i``-th step kept, with its maps."""
+        return replace(self.states[i], by_name=self.maps_at(i))
 
 
 def read_recording(path: Path) -> Recording:
@@ -169,12 +211,13 @@ def read_recording(path: Path) -> Recording:
     for text in lines:
         try:
             doc = _parse(json.loads(text), N, C * 8)
-            maps = _apply(maps, doc["d"], C)
+            change = _change(doc["d"], C)
         except (ValueError, TypeError, KeyError, IndexError):
             rec.dropped += 1
             continue
-        rec.states.append(StepState(doc["t"], doc["s"], doc["c"], [bool(a) for a in doc["a"]],
-                                    doc["m"], doc["l"], tuple(maps), by_name=maps))
+        maps = _apply(maps, change, C)
+        rec.add(StepState(doc["t"], doc["s"], doc["c"], [bool(a) for a in doc["a"]],
+                          doc["m"], doc["l"], tuple(maps)), change, maps)
     if not rec.states:
         raise RecordingError(f"{path}: a view recording with no step")
     return rec

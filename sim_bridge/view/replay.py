@@ -35,7 +35,8 @@ class Replay:
             window = states[max(0, i - PATH_STEPS): i + 1]
             paths = [recent_path([s.states[v] // N_ORIENT for s in window])
                      for v in range(self.scene["N"])]
-            hit = frame(self.scene, states[i], paths, self.is_target, done=i == len(states) - 1)
+            hit = frame(self.scene, self.rec.step(i), paths, self.is_target,
+                        done=i == len(states) - 1)
             if len(self._cache) > 64:
                 self._cache.clear()
             self._cache[i] = hit
