@@ -8,8 +8,9 @@ those that is not confirmed at t = T_f is:
 
 - **never scanned**;
 - **written off**: its p is so low that neither rho_f nor rho_f2 asks for another scan (it
-  would need two detections more, and a cell read that way holds a target about 1 time
-  in 50 on this preset), so only the exploration reward brings a UAV back;
+  would need at least two detections more; with 20 targets in 400 cells a cell read that
+  way holds a target at most 1 time in 60), so only the exploration reward brings a UAV
+  back;
 - **still open**: one detection more would have confirmed it or made it confirmable; these
   are the follow-ups that came too late, listed by the time of the cell's last scan.
 
