@@ -18,14 +18,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import statistics
 import sys
 import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import one_core  # noqa: E402  (before numpy: one thread)
 
 import numpy as np  # noqa: E402
 
@@ -86,8 +84,7 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=12)
     ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     args = ap.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    one_core.pin()
     cold = experiment("coordinated")
     warm = [(experiment("coordinated"), experiment("cooperative")) for _ in range(args.repeats)]
     ours = statistics.median(w[0] for w in warm)

@@ -17,14 +17,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import statistics
 import sys
 import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import one_core  # noqa: E402  (before numpy: one thread)
 
 import numpy as np  # noqa: E402
 
@@ -67,8 +65,7 @@ def main() -> int:
     ap.add_argument("--networked", action="store_true")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    one_core.pin()
     rng = np.random.default_rng(0)
     forms = {"batch": (search_env.BatchEnv(n_envs=args.n_envs), batch_rate),
              "parallel": (search_env.parallel_env(), parallel_rate)}

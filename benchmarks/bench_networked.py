@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import resource
 import statistics
 import sys
 import time
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import one_core  # noqa: E402  (before numpy: one thread)
 
 from sim_bridge.experiment import run_strategy  # noqa: E402
 from sim_bridge.networked import NetworkedRun  # noqa: E402
@@ -59,8 +57,7 @@ def main() -> int:
     ap.add_argument("--big-steps", type=int, default=10)
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    one_core.pin()
     shared = preset("paper")
     net = from_dict({"comm_range": 4}, shared)
     experiment(shared)  # tables built once, as in any process

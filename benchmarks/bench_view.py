@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import statistics
 import sys
@@ -32,8 +31,7 @@ import threading
 import urllib.request
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import one_core  # noqa: E402  (before numpy: one thread)
 
 from sim_bridge import api  # noqa: E402
 from sim_bridge.single_run import run_direct  # noqa: E402
@@ -87,8 +85,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    one_core.pin()
     s = api.scenario("paper", seed=2)
     times: dict[str, list[float]] = {v: [] for v in VARIANTS}
     frames: dict[str, list[int]] = {v: [] for v in VARIANTS}
