@@ -1,4 +1,5 @@
-"""The analysis of missed targets (docs/analysis/missed_targets.py) counts what it says."""
+"""The analyses behind the claims of docs/coordinated.md (docs/analysis/) count what they
+say: the safely scannable cells, and where missed targets are lost."""
 
 from __future__ import annotations
 
@@ -11,8 +12,11 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "analysis"))
 
+import coverage_ceiling as cc  # noqa: E402
 import missed_targets as mt  # noqa: E402
 
+from mission_ctrl.search.fleet import start_states  # noqa: E402
+from mission_ctrl.search.grid import make_grid  # noqa: E402
 from sim_bridge import scenario as sc  # noqa: E402
 from sim_bridge.direct import DirectRun  # noqa: E402
 
@@ -65,3 +69,51 @@ def test_the_scans_a_direct_run_reports_are_the_ones_its_maps_hold():
                 mt.posterior([b for _, b in h], p, 0.5))
     times = [t for h in seen.values() for t, _ in h]
     assert min(times) == 1 and max(times) == 40
+
+
+GRID = make_grid(20, 20)
+STARTS = start_states(GRID, 5)
+
+
+def _threat(*centres: tuple[int, int]) -> np.ndarray:
+    """The threat map of pkill 0.2 threats at ``centres``, 5x5 Chebyshev regions."""
+    K = np.zeros(GRID.n_cells)
+    for x, y in centres:
+        region = np.zeros((20, 20), bool)
+        region[max(0, y - 2): y + 3, max(0, x - 2): x + 3] = True
+        K = 1 - (1 - K) * (1 - 0.2 * region.ravel())
+    return K
+
+
+def test_without_threats_every_cell_but_the_four_corners_is_safely_scannable():
+    ok = cc.scannable(GRID, np.zeros(GRID.n_cells), STARTS)
+    corners = [0, 19, 380, 399]
+    assert ok.sum() == 396 and not ok[corners].any()
+
+
+def test_every_cell_outside_a_region_in_the_open_is_safely_scannable_and_none_inside():
+    K = _threat((10, 10))
+    ok = cc.scannable(GRID, K, STARTS)
+    free = np.ones(GRID.n_cells, bool)
+    free[[0, 19, 380, 399]] = False
+    assert (ok == (free & (K == 0))).all()
+
+
+def test_a_dead_end_too_narrow_to_turn_in_is_not_safely_scannable():
+    K = np.zeros((20, 20))
+    K[5:16, 1] = 0.2  # a wall of threat one cell east of the west edge, y = 5..15
+    K[16, 0:3] = 0.2  # closing the corridor x = 0 at its north end
+    ok = cc.scannable(GRID, K.ravel(), STARTS).reshape(20, 20)
+    assert not ok[5:16, 0].any()  # entered from the south, it can only end in a region
+    # (0, 4) is entered heading north or north-west, and from there every move leads
+    # into the corridor or the wall; (0, 3) still turns away north-east
+    assert ok[1:4, 0].all() and not ok[4, 0]
+    assert ok[5:16, 2].all()  # east of the wall is open
+
+
+def test_a_start_inside_a_region_flies_out_but_scans_nothing_inside_it():
+    x0 = STARTS[0] // 8 % 20  # the first UAV's start column
+    K = _threat((int(x0), 1))  # its start cell and first cells are in the region
+    ok = cc.scannable(GRID, K, STARTS[:1])
+    assert K[int(x0)] > 0 and not ok[K > 0].any()
+    assert ok.sum() > 300  # the rest of the area is reached once out
