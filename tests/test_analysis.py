@@ -117,3 +117,17 @@ def test_a_start_inside_a_region_flies_out_but_scans_nothing_inside_it():
     ok = cc.scannable(GRID, K, STARTS[:1])
     assert K[int(x0)] > 0 and not ok[K > 0].any()
     assert ok.sum() > 300  # the rest of the area is reached once out
+
+
+def test_the_least_loss_of_a_start_inside_a_region_is_that_of_its_shortest_way_out():
+    assert cc.least_losses(GRID, np.zeros(GRID.n_cells), STARTS) == 0.0
+    x0 = int(STARTS[0] // 8 % 20)
+    K = _threat((x0, 1))  # rows 0..3 around the start: three cells to fly through at best
+    assert cc.least_losses(GRID, K, STARTS[:1]) == pytest.approx(1 - 0.8 ** 3)
+    assert cc.least_losses(GRID, K, STARTS) == pytest.approx(1 - 0.8 ** 3)  # the others clear
+
+
+def test_an_even_spread_halves_each_cell_per_scan_and_leaves_the_others_whole():
+    assert cc.spread(0, 10, 40) == 1.0
+    assert cc.spread(20, 10, 40) == pytest.approx((30 + 10 * 0.25) / 40)
+    assert cc.spread(15, 10, 40) == pytest.approx((30 + 5 * 0.5 + 5 * 0.25) / 40)
