@@ -131,3 +131,22 @@ def test_an_even_spread_halves_each_cell_per_scan_and_leaves_the_others_whole():
     assert cc.spread(0, 10, 40) == 1.0
     assert cc.spread(20, 10, 40) == pytest.approx((30 + 10 * 0.25) / 40)
     assert cc.spread(15, 10, 40) == pytest.approx((30 + 5 * 0.5 + 5 * 0.25) / 40)
+
+
+@pytest.mark.slow
+def test_coordinated_loses_no_more_uavs_on_the_way_out_of_its_starts_than_the_safest_flight():
+    """Paired over 200 runs: the UAVs it loses in the first SURVIVAL_STEPS + 1 steps
+    against the least expected loss of each run's starts."""
+    from mission_ctrl.search.coordinated import SURVIVAL_STEPS
+    from sim_bridge.direct import DirectRun
+
+    s = sc.apply_sets(sc.preset("paper"), ["runs=200", "seed=5", f"T_f={SURVIVAL_STEPS + 1}"])
+    d = DirectRun(s, "coordinated", range(200))
+    for _ in range(SURVIVAL_STEPS + 1):
+        d.step()
+    lost = 5 - d.session.alive.sum(axis=1)
+    least = np.array([cc.least_losses(GRID, K, STARTS) for K in d.world.threat])
+    diff = lost - least
+    se = diff.std(ddof=1) / np.sqrt(len(diff))
+    assert least.mean() > 0.3  # starts inside regions are common: the test has power
+    assert abs(diff.mean()) < 2.5 * se  # neither more than the least (nor, by chance, less)
