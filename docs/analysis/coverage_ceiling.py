@@ -27,7 +27,10 @@ The mean U is then at least the mean of the spread bound with those losses, minu
 1 / (2 pkill cells). (U is convex in the scans, so an even spread of the expected scans
 is the best case.) Not counted: the cells that only a trap reaches (about 10 a run). A
 UAV that scans them must then enter a region, so that draws on the same budget, but it
-may scan a few of them before it does.
+may scan a few of them before it does. The bound also takes every UAV to keep a way
+clear of the regions to the end, as one that must fly home does: a UAV caught in a trap
+at t = T_f is still counted alive, so in the last SURVIVAL_STEPS steps a team could scan
+such cells for nothing that the metrics see.
 """
 
 from __future__ import annotations
