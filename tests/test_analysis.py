@@ -150,3 +150,15 @@ def test_coordinated_loses_no_more_uavs_on_the_way_out_of_its_starts_than_the_sa
     se = diff.std(ddof=1) / np.sqrt(len(diff))
     assert least.mean() > 0.3  # starts inside regions are common: the test has power
     assert abs(diff.mean()) < 2.5 * se  # neither more than the least (nor, by chance, less)
+
+
+@pytest.mark.parametrize("script", ["missed_targets", "coverage_ceiling", "coordinated_ablation",
+                                    "survival_by_radio"])
+def test_an_analysis_given_a_bad_count_of_runs_says_so_in_one_line(script):
+    import subprocess
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "analysis" / f"{script}.py"
+    got = subprocess.run([sys.executable, str(path), "--runs", "0"], capture_output=True,
+                         text=True, timeout=120)
+    assert got.returncode == 2 and got.stdout == ""
+    assert got.stderr.strip().splitlines() == [f"{script}.py: error: runs = 0: must be in 1..100,000"]

@@ -36,9 +36,12 @@ such cells for nothing that the metrics see.
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 import numpy as np
 
+from mission_ctrl.config import ConfigError
 from mission_ctrl.search.coordinated import SURVIVAL_STEPS, survival_of
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.grid import make_grid
@@ -97,7 +100,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
-    s = sc.preset("paper")
+    s = sc.apply_sets(sc.preset("paper"), [f"runs={a.runs}", f"seed={a.seed}"])
     q = s.search
     grid = make_grid(q.Lx, q.Ly)
     world = SimWorld(s, a.seed, range(a.runs))
@@ -129,4 +132,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except ConfigError as e:  # a bad --runs, --seed or strategy: one line, status 2
+        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -24,11 +24,14 @@ most likely target first.
 from __future__ import annotations
 
 import argparse
+import sys
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 
 from coverage_ceiling import scannable
+from mission_ctrl.config import ConfigError
 from mission_ctrl.search.coordinated import cell_rewards, second_scan_reward
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.maps import bayes_update, certainty_update
@@ -148,4 +151,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except ConfigError as e:  # a bad --runs, --seed or strategy: one line, status 2
+        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
+        sys.exit(2)

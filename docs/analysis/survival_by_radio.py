@@ -11,9 +11,12 @@ UAVs' own maps; the share of live UAVs inside a threat region, by block of steps
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 import numpy as np
 
+from mission_ctrl.config import ConfigError
 from sim_bridge import scenario as sc
 from sim_bridge.batch import make_run
 
@@ -23,7 +26,7 @@ BLOCKS = ((0, 50), (50, 100), (100, 150), (150, 200), (200, 250))
 
 
 def measure(sets: list[str], runs: int) -> dict[str, np.ndarray]:
-    s = sc.apply_sets(sc.preset("paper"), sets)
+    s = sc.apply_sets(sc.preset("paper"), [*sets, f"runs={runs}"])
     run = make_run(s, "cooperative", range(runs))
     threat = run.world.threat > 0  # (R, cells)
     out: dict[str, list] = {"alive": [], "threat": [], "safe": [], "inside": []}
@@ -60,4 +63,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except ConfigError as e:  # a bad --runs, --seed or strategy: one line, status 2
+        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
+        sys.exit(2)
