@@ -90,7 +90,7 @@ class DirectRun:
         readings, killed = self.world.on_arrivals(t + 1, cells)
         r, i = np.nonzero(alive)  # run-major, UAV order within a run
         self.scans = (r, cells[r, i], readings[r, i])  # this step's scans, for analyses
-        ses.report_scans(r, i, cells[r, i], readings[r, i])
+        ses.report_scans(r, i, *self.scans[1:])
         ses.report_loss(alive & killed)
         ses.end_step()
 

@@ -13,12 +13,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-from mission_ctrl.config import ConfigError
+from script import run
 from sim_bridge import scenario as sc
 from sim_bridge.experiment import run_strategy
 
@@ -70,8 +68,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except ConfigError as e:  # a bad --runs, --seed or strategy: one line, status 2
-        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run(main, __file__)

@@ -36,15 +36,13 @@ such cells for nothing that the metrics see.
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
 
-from mission_ctrl.config import ConfigError
 from mission_ctrl.search.coordinated import SURVIVAL_STEPS, survival_of
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.grid import make_grid
+from script import run
 from sim_bridge import scenario as sc
 from sim_bridge.world import SimWorld
 
@@ -132,8 +130,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except ConfigError as e:  # a bad --runs, --seed or strategy: one line, status 2
-        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run(main, __file__)

@@ -24,18 +24,16 @@ most likely target first.
 from __future__ import annotations
 
 import argparse
-import sys
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 
 from coverage_ceiling import scannable
-from mission_ctrl.config import ConfigError
 from mission_ctrl.search.coordinated import cell_rewards, second_scan_reward
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.maps import bayes_update, certainty_update
 from mission_ctrl.search.rewards import target_confirmation_reward
+from script import run
 from sim_bridge import scenario as sc
 from sim_bridge.direct import DirectRun
 
@@ -74,10 +72,10 @@ def kind_of_miss(history: list[tuple[int, bool]], p, p0: float) -> str:
 def follow_up_gaps(history: list[tuple[int, bool]], p, p0: float, T_f: int) -> list[int]:
     """Steps from each detection that left the cell unconfirmed to its next scan (to T_f + 1
     if none came)."""
-    gaps, seen = [], []
+    gaps, P = [], np.array(p0)
     for k, (t, b) in enumerate(history):
-        seen.append(b)
-        if posterior(seen, p, p0) >= p.theta:
+        P = bayes_update(P, np.array(b), p.pc, p.pf)
+        if P >= p.theta:
             break
         if b:
             gaps.append((history[k + 1][0] if k + 1 < len(history) else T_f + 1) - t)
@@ -151,8 +149,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except ConfigError as e:  # a bad --runs, --seed or strategy: one line, status 2
-        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run(main, __file__)

@@ -11,12 +11,10 @@ UAVs' own maps; the share of live UAVs inside a threat region, by block of steps
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
 
-from mission_ctrl.config import ConfigError
+from script import run
 from sim_bridge import scenario as sc
 from sim_bridge.batch import make_run
 
@@ -63,8 +61,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except ConfigError as e:  # a bad --runs, --seed or strategy: one line, status 2
-        print(f"{Path(__file__).name}: error: {e}", file=sys.stderr)
-        sys.exit(2)
+    run(main, __file__)

@@ -21,6 +21,7 @@ Who is lost is the link's liveness policy's to say (:mod:`mission_ctrl.link.live
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -265,7 +266,7 @@ class FreeScheduler:
         self.progress_at = [ctl.link.clock()] * N  # when each vehicle last reported a scan
         self.rows_done = 0
         self.lost_since_report: list[int] = []
-        self.inbox: list[tuple[Scan, float]] = []  # scans read, each with the earliest time
+        self.inbox: deque[tuple[Scan, float]] = deque()  # scans read, each with the earliest time
         self.read_at = ctl.link.clock()  # it can have arrived (the read before)
         self.news = None if ctl.network is None else FreeNews(
             ctl.network, ctl.session.cells(), ctl.link.clock())
@@ -350,7 +351,7 @@ class FreeScheduler:
             if self.news is not None:
                 self.news.deliver_due(self.read_at)
             while self.inbox:
-                self._on_scan(*self.inbox.pop(0))
+                self._on_scan(*self.inbox.popleft())
             self._check_liveness()
             live = np.flatnonzero(ses.alive[0])
             level = min((self.step[i] for i in live), default=ctl.T_f)
