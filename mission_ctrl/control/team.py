@@ -131,8 +131,7 @@ def prepare_team(
 def _takeoff_tx(link: GroundLink, sysid: int, geo: GeoGrid, kw: dict) -> CommandTx:
     v, f = link.vehicles[sysid], _flavour(link, sysid)
     param7 = f.takeoff_altitude(geo.altitude, v.home[2] if v.home else 0.0)
-    return CommandTx(sysid, mavlink.MAV_CMD_NAV_TAKEOFF,
-                     [0.0, math.nan, math.nan, math.nan, math.nan, math.nan, param7], **kw)
+    return action.takeoff(sysid, param7, f.default_param, **kw)
 
 
 def _arm_and_take_off(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,

@@ -29,9 +29,11 @@ def set_mode(sysid: int, flavour: Flavour, mode: str, **kw) -> CommandTx:
     return CommandTx(sysid, mavlink.MAV_CMD_DO_SET_MODE, list(flavour.set_mode_params(mode)), **kw)
 
 
-def takeoff(sysid: int, altitude: float, **kw) -> CommandTx:
-    """MAV_CMD_NAV_TAKEOFF to ``altitude`` m above home, here (lat/lon NaN)."""
-    return CommandTx(sysid, mavlink.MAV_CMD_NAV_TAKEOFF, [0.0, NAN, NAN, NAN, NAN, NAN, altitude], **kw)
+def takeoff(sysid: int, altitude: float, default: float = NAN, **kw) -> CommandTx:
+    """MAV_CMD_NAV_TAKEOFF to ``altitude`` (param7, in the flavour's frame) here: yaw and
+    lat/lon are ``default``, the flavour's "the vehicle's own" (:attr:`Flavour.default_param`)."""
+    return CommandTx(sysid, mavlink.MAV_CMD_NAV_TAKEOFF, [0.0, 0.0, 0.0] + [default] * 3 + [altitude],
+                     **kw)
 
 
 def reposition(sysid: int, lat: float, lon: float, alt: float, yaw: float = NAN,
@@ -53,7 +55,7 @@ def return_to_launch(sysid: int, **kw) -> CommandTx:
 
 
 def land(sysid: int, **kw) -> CommandTx:
-    return CommandTx(sysid, mavlink.MAV_CMD_NAV_LAND, [0.0, NAN, NAN, NAN, NAN, NAN, NAN], **kw)
+    return CommandTx(sysid, mavlink.MAV_CMD_NAV_LAND, [], **kw)
 
 
 def mission_start(sysid: int, first: int = 0, last: int = 0, **kw) -> CommandTx:

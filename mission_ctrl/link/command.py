@@ -32,7 +32,9 @@ def command_name(command: int) -> str:
 class CommandTx(Transaction):
     """Send one command and wait for its ack.
 
-    ``params`` are param1..param7 (NaN for unused, as the spec allows). With
+    ``params`` are param1..param7; those not given are sent as 0, as the spec asks of a
+    reserved parameter (real ArduPilot SITL traps the floating-point exception of a NaN
+    cast to an integer field, and aborts). With
     ``frame`` given, COMMAND_INT is sent: param5/6 are latitude/longitude in degrees
     (sent as degE7 integers) and param7 the altitude.
     """
@@ -53,7 +55,7 @@ class CommandTx(Transaction):
         # keep trying while the vehicle is only silent (it may come back), not once it is
         # lost for good: what a waypoint in a lockstep search needs
         self.through_silence = through_silence
-        p = list(params) + [math.nan] * (7 - len(params))
+        p = list(params) + [0.0] * (7 - len(params))
         self.command, self.params, self.compid, self.frame = command, p[:7], compid, frame
         self.timeout, self.retries, self.accept = timeout, retries, tuple(accept)
         self.attempts = 0

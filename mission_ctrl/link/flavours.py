@@ -47,6 +47,10 @@ class Flavour:
     firmware: int  # MAV_AUTOPILOT: recognised by, and written into plan files as
     item0_is_home: bool  # mission item 0 is the home position (not a mission item)
     takeoff_altitude_amsl: bool  # NAV_TAKEOFF param7 is AMSL (else relative to home)
+    # a command parameter left to the vehicle ("use the current position", "keep the yaw"):
+    # NaN for PX4, as the spec and MAVSDK send it; 0 for ArduPilot, which reads 0 so and
+    # whose SITL aborts on the floating-point exception of a NaN it converts
+    default_param: float = 0.0
 
     def matches(self, autopilot: int, vehicle_type: int) -> bool:
         """Whether a HEARTBEAT with these fields comes from this flavour."""
@@ -116,7 +120,7 @@ class PX4(Flavour):
 
 
 PX4_FLAVOUR = register(PX4("PX4", "px4", mavlink.MAV_AUTOPILOT_PX4, item0_is_home=False,
-                           takeoff_altitude_amsl=True))
+                           takeoff_altitude_amsl=True, default_param=float("nan")))
 ARDUCOPTER = register(ArduPilot("ArduCopter", "ardupilot", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                 item0_is_home=True, takeoff_altitude_amsl=False,
                                 modes=tuple(ARDUCOPTER_MODES.items())))
