@@ -142,6 +142,9 @@ class Flavour:
     hold_after_takeoff: bool = False
     # DO_REPOSITION outside GUIDED: ArduPilot only with MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
     reposition_needs_mode_flag: bool = False
+    # DO_REPOSITION's altitude: real PX4 reads it AMSL whatever the frame (a relative 30 m
+    # lands the vehicle); ArduPilot honours the frame
+    reposition_alt_amsl: bool = False
     mission_capacity: int = 500
     fence_capacity: int = 100
     rally_capacity: int = 20

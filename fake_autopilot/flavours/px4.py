@@ -44,6 +44,7 @@ class Px4(Flavour):
         self.flight_sw_version = _version(1, 15, 4)
         self.unarmable = {"copter": (RTL, LAND), "plane": (RTL, LAND)}
         self.takeoff_alt_amsl = self.takeoff_mode = self.hold_after_takeoff = True
+        self.reposition_alt_amsl = True
         self.link_loss = PX4_LINK_LOSS
         self.default_streams_hz = {
             mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,

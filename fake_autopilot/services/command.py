@@ -213,7 +213,9 @@ class CommandService(Service):
         if lat is not None and lon is not None:
             n, e = v.geo.to_ne(lat, lon)
         if alt is not None:
-            up = alt - v.geo.alt0 if c.frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT) else alt
+            amsl = v.flavour.reposition_alt_amsl or c.frame in (mav.MAV_FRAME_GLOBAL,
+                                                                 mav.MAV_FRAME_GLOBAL_INT)
+            up = alt - v.geo.alt0 if amsl else alt
         speed = c.param(1)
         if speed is not None and speed > 0:
             v.navigator.speed = speed

@@ -116,9 +116,9 @@ class SearchController:
     def _send_state(self, i: int, state: int) -> None:
         lat, lon = self._centre(state)
         # a waypoint must get through: retry until acknowledged or the vehicle is lost
-        self.link.start(action.reposition(self.sysids[i], lat, lon, self.geo.altitude,
-                                          timeout=self.cfg.command_timeout, retries=10_000,
-                                          through_silence=self.cfg.strict))
+        self.link.start(action.goto(self.link.vehicles[self.sysids[i]], lat, lon, self.geo.altitude,
+                                    timeout=self.cfg.command_timeout, retries=10_000,
+                                    through_silence=self.cfg.strict))
 
     def begin(self) -> None:
         """Send every vehicle its committed first move u(0)."""
@@ -128,8 +128,11 @@ class SearchController:
     def _slow_telemetry(self) -> None:
         """Positions mattered only to get started: slow them for the search."""
         rates = {m: hz * self.cfg.stream_scale for m, hz in telemetry.SEARCH_STREAMS.items()}
-        self.link.run([tx for s in self.sysids for tx in telemetry.request_streams(
-            s, rates, timeout=self.cfg.command_timeout, retries=self.cfg.command_retries)], 20.0)
+        txs = [tx for s in self.sysids for tx in telemetry.request_streams(
+            s, rates, timeout=self.cfg.command_timeout, retries=self.cfg.command_retries)]
+        self.link.run(txs, 20.0)
+        for sysid, refused in telemetry.refusals(txs).items():
+            self.link.vehicles[sysid].refused_streams.update(refused)
 
     # -- the loop --------------------------------------------------------------------------
     def run(self, on_step: OnStep | None = None) -> None:

@@ -93,6 +93,20 @@ def _run_all(link: GroundLink, txs: Sequence[CommandTx], timeout: float, what: s
         raise LinkError(f"{what} failed: " + "; ".join(bad))
 
 
+def request_telemetry(link: GroundLink, sysids: Sequence[int], rates: dict[int, float], kw: dict,
+                      say: Callable[[str], None] = lambda s: None) -> None:
+    """Ask every vehicle for the streams at ``rates``; a refused stream is recorded on the
+    vehicle's state and said once, an unanswered request fails (LinkError)."""
+    txs = [tx for s in sysids for tx in telemetry.request_streams(s, rates, **kw)]
+    _run_all(link, txs, 20.0, "requesting telemetry")
+    for sysid, refused in telemetry.refusals(txs).items():
+        new = {m: r for m, r in refused.items() if m not in link.vehicles[sysid].refused_streams}
+        link.vehicles[sysid].refused_streams.update(refused)
+        if new:
+            say(f"vehicle {sysid} keeps its own rate of " + ", ".join(
+                f"{m} ({result_name(r)})" for m, r in new.items()))
+
+
 def prepare_team(
     link: GroundLink, sysids: Sequence[int], geo: GeoGrid, start_cells: Sequence[tuple[int, int]],
     cfg: ControlConfig | None = None, log: Callable[[str], None] | None = None,
@@ -104,8 +118,7 @@ def prepare_team(
     say(f"{len(sysids)} vehicles answering")
     kw = {"timeout": cfg.command_timeout, "retries": cfg.command_retries}
     rates = {m: hz * cfg.stream_scale for m, hz in telemetry.STREAMS.items()}
-    _run_all(link, [tx for s in sysids for tx in telemetry.request_streams(s, rates, **kw)], 20.0,
-             "requesting telemetry")
+    request_telemetry(link, sysids, rates, kw, say)
     link.wait_for(lambda: all(link.vehicles[s].lat is not None for s in sysids), 20.0,
                   "positions from every vehicle")
     # an AMSL takeoff altitude needs the home altitude: wait for HOME_POSITION
@@ -183,9 +196,9 @@ def goto_cells(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
     txs = []
     for s, (x, y) in zip(sysids, cells):
         lat, lon = geo.cell_center(x, y)
-        txs.append(link.start(action.reposition(s, float(lat), float(lon), geo.altitude,
-                                                timeout=cfg.command_timeout,
-                                                retries=cfg.command_retries)))
+        txs.append(link.start(action.goto(link.vehicles[s], float(lat), float(lon), geo.altitude,
+                                          timeout=cfg.command_timeout,
+                                          retries=cfg.command_retries)))
     link.run(txs, 20.0)
     return txs
 

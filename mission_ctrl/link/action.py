@@ -11,7 +11,8 @@ import math
 from coopsearch_dialect import mavlink
 
 from .command import CommandTx
-from .flavours import Flavour
+from .flavours import ARDUCOPTER, Flavour
+from .heartbeat import VehicleState
 
 NAN = math.nan
 
@@ -37,13 +38,21 @@ def takeoff(sysid: int, altitude: float, default: float = NAN, **kw) -> CommandT
 
 
 def reposition(sysid: int, lat: float, lon: float, alt: float, yaw: float = NAN,
-               speed: float = -1.0, **kw) -> CommandTx:
-    """MAV_CMD_DO_REPOSITION as COMMAND_INT in the relative-altitude frame (GUIDED goto)."""
+               speed: float = -1.0, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+               **kw) -> CommandTx:
+    """MAV_CMD_DO_REPOSITION as COMMAND_INT (GUIDED goto); ``alt`` in ``frame``."""
     return CommandTx(
         sysid, mavlink.MAV_CMD_DO_REPOSITION,
-        [speed, float(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), NAN, yaw, lat, lon, alt],
-        frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, **kw,
+        [speed, float(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE), 0.0, yaw, lat, lon, alt],
+        frame=frame, **kw,
     )
+
+
+def goto(v: VehicleState, lat: float, lon: float, above_home: float, **kw) -> CommandTx:
+    """DO_REPOSITION of vehicle ``v`` to ``above_home`` metres over (lat, lon), in the
+    altitude frame its flavour reads (FlavourError: PX4 with no home position yet)."""
+    frame, z = (v.flavour or ARDUCOPTER).goto_altitude(above_home, v.home[2] if v.home else None)
+    return reposition(v.sysid, lat, lon, z, frame=frame, **kw)
 
 
 def change_speed(sysid: int, speed: float, **kw) -> CommandTx:

@@ -60,6 +60,16 @@ class Flavour:
         """NAV_TAKEOFF param7 for a flight altitude ``above_home`` metres."""
         return above_home + (home_amsl if self.takeoff_altitude_amsl else 0.0)
 
+    def goto_altitude(self, above_home: float, home_amsl: float | None) -> tuple[int, float]:
+        """(frame, z) of a DO_REPOSITION to ``above_home`` metres. Real PX4 takes z as AMSL
+        whatever the frame says (a relative 30 m lands it), so it is sent AMSL in
+        MAV_FRAME_GLOBAL_INT; ArduPilot honours MAV_FRAME_GLOBAL_RELATIVE_ALT_INT."""
+        if self.takeoff_altitude_amsl:
+            if home_amsl is None:
+                raise FlavourError(f"{self.name}: no home position yet for an AMSL altitude")
+            return mavlink.MAV_FRAME_GLOBAL_INT, above_home + home_amsl
+        return mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, above_home
+
     def set_mode_params(self, mode: str) -> tuple[float, float, float]:
         """param1..3 of MAV_CMD_DO_SET_MODE for a generic or native mode name."""
         raise NotImplementedError

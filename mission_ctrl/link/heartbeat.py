@@ -46,6 +46,7 @@ class VehicleState:
     reached: list[int] = field(default_factory=list)
     statustext: list[str] = field(default_factory=list)
     home: tuple[float, float, float] | None = None  # lat, lon, AMSL alt
+    refused_streams: dict[str, int] = field(default_factory=dict)  # message -> MAV_RESULT
 
     @property
     def armed(self) -> bool:

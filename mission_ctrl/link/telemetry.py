@@ -1,7 +1,11 @@
 """The telemetry service (ground side): ask for the streams the planner needs.
 
 Real ArduCopter streams nothing until asked (its stream-rate parameters default to 0), so
-the ground requests each message it uses with MAV_CMD_SET_MESSAGE_INTERVAL.
+the ground requests each message it uses with MAV_CMD_SET_MESSAGE_INTERVAL. A vehicle may
+refuse a request (real PX4 answers MAV_RESULT_FAILED for MISSION_CURRENT, which it sends at
+a rate of its own): a refusal is an answer, not a failure. The request is done, the
+refusal is recorded (:func:`refusals`), and what the ground truly needs (positions, the
+home) it waits for afterwards, whatever rate brings it.
 """
 
 from __future__ import annotations
@@ -30,10 +34,33 @@ SEARCH_STREAMS = {
 }
 
 
+# the answers that say "not this stream": the vehicle is there and keeps its own rate
+REFUSED = (mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_UNSUPPORTED,
+           mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
+
+
 def set_message_interval(sysid: int, msg_id: int, hz: float, **kw) -> CommandTx:
+    """MAV_CMD_SET_MESSAGE_INTERVAL (param3, the response target, 0: the requester). A
+    refusal completes it (``tx.result`` says which); only silence fails it."""
     interval = -1.0 if hz <= 0 else 1e6 / hz
+    kw.setdefault("accept", (mavlink.MAV_RESULT_ACCEPTED,) + REFUSED)
     return CommandTx(sysid, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, [float(msg_id), interval], **kw)
 
 
 def request_streams(sysid: int, streams: dict[int, float] | None = None, **kw) -> list[CommandTx]:
     return [set_message_interval(sysid, m, hz, **kw) for m, hz in (streams or STREAMS).items()]
+
+
+def message_name(msg_id: int) -> str:
+    cls = mavlink.mavlink_map.get(msg_id)
+    return cls.msgname if cls is not None else f"message {msg_id}"
+
+
+def refusals(txs: list[CommandTx]) -> dict[int, dict[str, int]]:
+    """{sysid: {message name: MAV_RESULT}} of the interval requests a vehicle refused."""
+    out: dict[int, dict[str, int]] = {}
+    for tx in txs:
+        if tx.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and tx.result in REFUSED \
+                and not tx.error:
+            out.setdefault(tx.sysid, {})[message_name(int(tx.params[0]))] = int(tx.result)
+    return out

@@ -185,9 +185,9 @@ class Onboard:
             lat, lon = self.plan.geo.cell_center(x, y)
             c = self._centres[state] = (float(lat), float(lon))
         cc = self.cfg.control
-        self.link.start(action.reposition(self.cfg.sysid, c[0], c[1], self.plan.geo.altitude,
-                                          timeout=cc.command_timeout, retries=10_000,
-                                          through_silence=self.cfg.lockstep))
+        self.link.start(action.goto(self.link.vehicles[self.cfg.sysid], c[0], c[1],
+                                    self.plan.geo.altitude, timeout=cc.command_timeout,
+                                    retries=10_000, through_silence=self.cfg.lockstep))
 
     def _news(self, step: int, terminated: bool) -> bytes:
         """Its news of ``step`` as one datagram, sent now."""
