@@ -170,6 +170,8 @@ def step_copter(st: KinState, lim: Limits, g: Guidance, dt: float) -> None:
         return
     st.airborne = True
     _climb(st, lim, g.up, dt)
+    if st.up <= 0.0 and st.vz <= 0.0:  # a target at or below the ground: it lands there
+        _ground(st)
 
 
 def _move(st: KinState, d: float) -> None:

@@ -125,17 +125,34 @@ def test_ardupilot_copter_cannot_arm_in_auto(ground, make_vehicle):
     assert ground.command(v.sysid, C.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == C.MAV_RESULT_FAILED
 
 
-def test_reposition_by_command_int_flies_there(ground, make_vehicle, swarm):
-    v = make_vehicle(autopilot="px4")
+@pytest.mark.parametrize("autopilot, frame, z", [
+    ("px4", C.MAV_FRAME_GLOBAL_INT, 20.0 + 488.0), ("ardupilot", C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 20.0),
+    ("ardupilot", C.MAV_FRAME_GLOBAL_INT, 20.0 + 488.0)])
+def test_reposition_by_command_int_flies_there(ground, make_vehicle, swarm, autopilot, frame, z):
+    v = make_vehicle(autopilot=autopilot, home=(47.397742, 8.545594, 488.0), arm_settle_s=0.0)
     fly_up(ground, v, 10)
     lat, lon = v.geo.to_latlon(100.0, 50.0)
     ground.drain()
-    ground.mav.command_int_send(v.sysid, 1, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, C.MAV_CMD_DO_REPOSITION, 0, 0,
-                                -1, C.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, NAN, int(lat * 1e7), int(lon * 1e7), 20)
+    ground.mav.command_int_send(v.sysid, 1, frame, C.MAV_CMD_DO_REPOSITION, 0, 0,
+                                -1, C.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, NAN, int(lat * 1e7), int(lon * 1e7), z)
     ack = ground.wait("COMMAND_ACK", lambda m: m.command == C.MAV_CMD_DO_REPOSITION, dt=0.0)
     assert ack.result == C.MAV_RESULT_ACCEPTED
     swarm.run_for(30.0)
     assert math.hypot(v.state.north - 100, v.state.east - 50) < 1.0 and abs(v.alt - 20) < 0.5
+
+
+def test_px4_reads_a_reposition_altitude_as_amsl_whatever_the_frame(ground, make_vehicle, swarm):
+    """As real PX4 SITL does: 30 m in the relative frame is 30 m AMSL, below a home at
+    488 m, so the vehicle descends and lands there (and disarms on landing)."""
+    v = make_vehicle(autopilot="px4", home=(47.397742, 8.545594, 488.0))
+    fly_up(ground, v, 10)
+    lat, lon = v.geo.to_latlon(20.0, 0.0)
+    ground.mav.command_int_send(v.sysid, 1, C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, C.MAV_CMD_DO_REPOSITION, 0, 0,
+                                -1, C.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, NAN, int(lat * 1e7), int(lon * 1e7), 30)
+    ack = ground.wait("COMMAND_ACK", lambda m: m.command == C.MAV_CMD_DO_REPOSITION, dt=0.0)
+    assert ack.result == C.MAV_RESULT_ACCEPTED
+    swarm.run_for(30.0)
+    assert not v.airborne and v.alt == 0.0 and not v.armed
 
 
 def test_reposition_with_out_of_range_latitude_is_denied(ground, make_vehicle):
