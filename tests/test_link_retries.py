@@ -87,7 +87,7 @@ def test_a_command_through_silence_still_fails_for_a_terminated_vehicle():
         assert tx.error == "MAV_CMD_NAV_RETURN_TO_LAUNCH: vehicle lost (flight termination)"
 
 
-def test_a_command_goes_to_the_autopilot_with_unused_params_nan_and_its_confirmation_capped_at_255():
+def test_a_command_goes_to_the_autopilot_with_unused_params_zero_and_its_confirmation_capped_at_255():
     clock = FakeClock(100.0)
     with fake_link(clock=clock) as (link, fake):
         link.start(CommandTx(1, RTL, params=(1.0, 2.0), timeout=0.01, retries=300))
@@ -99,7 +99,7 @@ def test_a_command_goes_to_the_autopilot_with_unused_params_nan_and_its_confirma
         assert first.target_system == 1 and first.target_component == M.MAV_COMP_ID_AUTOPILOT1
         assert (first.param1, first.param2) == (1.0, 2.0)
         params = [first.param3, first.param4, first.param5, first.param6, first.param7]
-        assert all(p != p for p in params)  # NaN: unused
+        assert params == [0.0] * 5  # reserved: 0 (a NaN aborts real ArduPilot SITL)
         assert [m.confirmation for m in sent[254:258]] == [254, 255, 255, 255]
         for m in sent[-3:]:  # still packs: confirmation is a uint8
             m.pack(M.MAVLink(None, srcSystem=255))

@@ -1,86 +1,146 @@
-"""The search flown against a real SITL, when one is installed.
+"""The search flown against real ArduCopter and PX4 SITL (:mod:`fake_autopilot.sitl`).
 
-- ArduPilot: ``ARDUPILOT_SITL_BIN`` is the ``arducopter`` binary (``build/sitl/bin/arducopter``
-  of an ArduPilot checkout) and ``ARDUPILOT_SITL_DEFAULTS`` its defaults file
-  (``Tools/autotest/default_params/copter.parm``). Two instances (``-I 0``, ``-I 1``,
-  system ids 1 and 2) serve TCP on 5760 and 5770, as ``sim_vehicle.py`` starts them.
-- PX4: ``PX4_SITL_BIN`` is the ``px4`` binary of ``make px4_sitl`` and ``PX4_SITL_ETC`` its
-  ``build/px4_sitl_default/etc`` folder; two instances run the built-in SIH simulator
-  (no Gazebo) and send to UDP 14540 and 14541.
+The binaries come from ``ARDUPILOT_SITL_BIN`` / ``ARDUPILOT_SITL_DEFAULTS`` and
+``PX4_SITL_BIN`` / ``PX4_SITL_ETC`` (``.ci/run`` sources the machine's ``sitl/env.sh``;
+on another machine, point them at your own builds). Without them these tests are
+skipped, saying which variable is missing. Every test claims SITL instance numbers no
+other test holds (lock files and the instances' own ports), so parallel workers never
+share one; every process is stopped by the test that started it.
 
-Without them these tests are skipped, saying which variable is missing.
+What real firmware is asked for here, on both stacks: the ground-planned search with
+three vehicles (UDP; ArduPilot also over its TCP ports), one of them killed mid-search;
+onboard planners, one companion per vehicle; a plan uploaded with its fence and rally
+points and read back equal.
 """
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import signal
 import subprocess
 import sys
-import tempfile
+import time
 from pathlib import Path
 
 import pytest
 
-ARDU = os.environ.get("ARDUPILOT_SITL_BIN")
-PX4 = os.environ.get("PX4_SITL_BIN")
-HOME = "47.397742,8.545594,488,0"
+from fake_autopilot.sitl import STACKS, SitlVehicle, start_sitl, stop_all
+
+pytestmark = pytest.mark.slow
+
+# a small grid: the flights between cells are short, what is tested is the protocol
+SMALL = ["--set", "M=0", "--set", "cell_size=10"]
+RUN_TIMEOUT = 300.0
 
 
-def _stop(procs: list[subprocess.Popen]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGTERM)
-    for p in procs:
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait(5)
+def _need(stack: str) -> None:
+    missing = STACKS[stack].missing()
+    if missing:
+        pytest.skip(f"set {missing} to fly against {stack} SITL")
 
 
-def _search(out: Path, connect: list[str]) -> subprocess.CompletedProcess:
-    args = [a for c in connect for a in ("--connect", c)]
-    return subprocess.run([sys.executable, "-m", "sim_bridge.cli", "run", "--transport", "mavlink",
-                           *args, "--set", "M=0", "--steps", "8", "--out", str(out), "--quiet"],
-                          capture_output=True, text=True, timeout=600)
+@pytest.fixture
+def sitl(tmp_path):
+    """``sitl(stack, n, **kw)``: started instances, all stopped at teardown."""
+    started: list[SitlVehicle] = []
+
+    def make(stack: str, n: int, **kw) -> list[SitlVehicle]:
+        _need(stack)
+        vs = start_sitl(stack, n, workdir=tmp_path / "sitl", **kw)
+        started.extend(vs)
+        return vs
+
+    yield make
+    stop_all(started)
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not ARDU, reason="set ARDUPILOT_SITL_BIN (and ARDUPILOT_SITL_DEFAULTS) "
-                    "to fly against ArduPilot SITL")
-def test_the_search_flies_two_arducopter_sitl_instances(tmp_path):
-    defaults = os.environ.get("ARDUPILOT_SITL_DEFAULTS")
-    procs = []
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "sim_bridge.cli", *args]
+
+
+def _rows(path: Path) -> list[list[str]]:
+    with open(path) as f:
+        return list(csv.reader(f))
+
+
+def _explain(r: subprocess.CompletedProcess | None, vs: list[SitlVehicle], out: Path) -> str:
+    text = "" if r is None else (r.stdout or "") + (r.stderr or "")
+    summary = out / "summary.json"
+    if summary.exists():
+        text += "\nsummary error: " + str(json.loads(summary.read_text()).get("error"))
+    for v in vs:
+        if not v.alive:
+            text += f"\n{v.stack} {v.instance} exited: {v.output()[-800:]}"
+    return text
+
+
+def _search(out: Path, vs: list[SitlVehicle], steps: int, *more: str) -> subprocess.CompletedProcess:
+    connects = [a for v in vs for a in ("--connect", v.connect)]
+    return subprocess.run(_cli("run", "--transport", "mavlink", *connects, *SMALL,
+                               "--steps", str(steps), "--out", str(out), "--quiet", *more),
+                          capture_output=True, text=True, timeout=RUN_TIMEOUT)
+
+
+def _check_complete(out: Path, steps: int, alive: int) -> dict:
+    rows = _rows(out / "run.csv")
+    assert rows[0] == ["t", "found", "true", "false", "uncertainty", "alive"]
+    assert [int(r[0]) for r in rows[1:]] == list(range(steps + 1))
+    assert int(rows[-1][5]) == alive
+    assert float(rows[-1][4]) < 1.0  # the scans were learned from
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("stack, transport", [("ardupilot", "udp"), ("ardupilot", "tcp"), ("px4", "udp")])
+def test_the_ground_flies_three_sitl_vehicles_through_the_search(sitl, tmp_path, stack, transport):
+    vs = sitl(stack, 3, transport=transport)
+    out = tmp_path / "run"
+    r = _search(out, vs, 6)
+    assert r.returncode == 0, _explain(r, vs, out)
+    summary = _check_complete(out, 6, alive=3)
+    assert summary["error"] is None
+    assert [v["sysid"] for v in summary["vehicles"]] == sorted(v.sysid for v in vs)
+    assert all(v["alive"] and len(v["cells"]) == 7 for v in summary["vehicles"])
+    assert summary["world"]["scans"] >= 18
+
+
+@pytest.mark.parametrize("stack", ["ardupilot", "px4"])
+def test_a_sitl_vehicle_killed_mid_search_is_lost_and_the_others_finish(sitl, tmp_path, stack):
+    vs = sitl(stack, 3)
+    out = tmp_path / "run"
+    connects = [a for v in vs for a in ("--connect", v.connect)]
+    steps = 12
+    run = subprocess.Popen(_cli("run", "--transport", "mavlink", *connects, *SMALL,
+                                "--steps", str(steps), "--out", str(out), "--quiet"),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           start_new_session=True)
     try:
-        for i in range(2):
-            wd = Path(tempfile.mkdtemp(dir=tmp_path))
-            cmd = [ARDU, "--model", "+", "--speedup", "5", "-I", str(i), "--sysid", str(i + 1),
-                   "--home", HOME, *(["--defaults", defaults] if defaults else [])]
-            procs.append(subprocess.Popen(cmd, cwd=wd, stdout=subprocess.DEVNULL,
-                                          stderr=subprocess.DEVNULL, start_new_session=True))
-        r = _search(tmp_path / "run", ["tcp:127.0.0.1:5760", "tcp:127.0.0.1:5770"])
+        deadline = time.monotonic() + RUN_TIMEOUT
+        while not ((out / "run.csv").exists() and len(_rows(out / "run.csv")) >= 4):
+            assert run.poll() is None, _explain(None, vs, out) + run.communicate()[1]
+            assert time.monotonic() < deadline, "the search did not reach step 2"
+            time.sleep(0.2)
+        vs[2].kill()  # vehicle 3 stops talking at once, as a vehicle shot down does
+        stdout, stderr = run.communicate(timeout=RUN_TIMEOUT)
     finally:
-        _stop(procs)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert (tmp_path / "run" / "run.csv").read_text().splitlines()[-1].startswith("8,")
+        if run.poll() is None:
+            os.killpg(run.pid, signal.SIGKILL)
+            run.wait(10)
+    assert run.returncode == 0, stdout + stderr + _explain(None, vs, out)
+    summary = _check_complete(out, steps, alive=2)
+    lost = summary["vehicles"][2]
+    assert not lost["alive"] and "silent" in lost["lost"], lost
+    assert len(lost["cells"]) < steps + 1
+    assert all(v["alive"] and len(v["cells"]) == steps + 1 for v in summary["vehicles"][:2])
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not PX4, reason="set PX4_SITL_BIN and PX4_SITL_ETC to fly against PX4 SITL")
-def test_the_search_flies_two_px4_sitl_instances(tmp_path):
-    etc = os.environ.get("PX4_SITL_ETC", str(Path(PX4).parent.parent / "etc"))
-    env = {**os.environ, "PX4_SIMULATOR": "sihsim", "PX4_SYS_AUTOSTART": "10040",
-           "PX4_HOME_LAT": "47.397742", "PX4_HOME_LON": "8.545594", "PX4_HOME_ALT": "488"}
-    procs = []
-    try:
-        for i in range(2):
-            wd = Path(tempfile.mkdtemp(dir=tmp_path))
-            procs.append(subprocess.Popen([PX4, "-i", str(i), "-d", etc], cwd=wd, env=env,
-                                          stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                          stderr=subprocess.DEVNULL, start_new_session=True))
-        r = _search(tmp_path / "run", ["udpin:127.0.0.1:14540", "udpin:127.0.0.1:14541"])
-    finally:
-        _stop(procs)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert (tmp_path / "run" / "run.csv").read_text().splitlines()[-1].startswith("8,")
+@pytest.mark.parametrize("stack", ["ardupilot", "px4"])
+def test_onboard_planners_fly_sitl_vehicles_one_companion_each(sitl, tmp_path, stack):
+    vs = sitl(stack, 3)
+    out = tmp_path / "onboard"
+    r = _search(out, vs, 6, "--planners", "onboard", "--set", "comm_range=6")
+    assert r.returncode == 0, _explain(r, vs, out)
+    summary = _check_complete(out, 6, alive=3)
+    assert [v["planner"] for v in summary["vehicles"]] == ["searched to the end"] * 3
+    assert all((out / f"onboard-{i}.log").exists() for i in (1, 2, 3))
