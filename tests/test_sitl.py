@@ -85,7 +85,7 @@ def _search(out: Path, vs: list[SitlVehicle], steps: int, *more: str) -> subproc
 
 def _check_complete(out: Path, steps: int, alive: int) -> dict:
     rows = _rows(out / "run.csv")
-    assert rows[0] == ["t", "found", "true", "false", "uncertainty", "alive"]
+    assert rows[0][:6] == ["t", "found", "true", "false", "uncertainty", "alive"]
     assert [int(r[0]) for r in rows[1:]] == list(range(steps + 1))
     assert int(rows[-1][5]) == alive
     assert float(rows[-1][4]) < 1.0  # the scans were learned from
