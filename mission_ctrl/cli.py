@@ -130,6 +130,7 @@ def _vehicle_link(args: argparse.Namespace):
     link = GroundLink([args.connect], team=[args.sysid], signing_key=args.signing_key)
     try:
         link.wait_heartbeats(args.timeout)
+        link.wait_booted(max(args.timeout, 30.0))
     except LinkError:
         link.close()
         raise

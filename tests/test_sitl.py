@@ -144,3 +144,37 @@ def test_onboard_planners_fly_sitl_vehicles_one_companion_each(sitl, tmp_path, s
     summary = _check_complete(out, 6, alive=3)
     assert [v["planner"] for v in summary["vehicles"]] == ["searched to the end"] * 3
     assert all((out / f"onboard-{i}.log").exists() for i in (1, 2, 3))
+
+
+def _ground(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mission_ctrl.cli", *args], capture_output=True,
+                          text=True, timeout=RUN_TIMEOUT)
+
+
+@pytest.mark.parametrize("stack", ["ardupilot", "px4"])
+def test_a_whole_plan_with_fence_and_rally_points_uploads_and_reads_back_equal(sitl, tmp_path, stack):
+    from mission_ctrl.plans import read_mission_file
+    from mission_ctrl.plans.transfer import differences
+
+    r = subprocess.run(_cli("plan", "--preset", "paper", "--seed", "3", "--out", str(tmp_path / "plan")),
+                       capture_output=True, text=True, timeout=RUN_TIMEOUT)
+    assert r.returncode == 0, r.stderr
+    plan_file = tmp_path / "plan" / "vehicle-1.plan"
+    doc = json.loads(plan_file.read_text())
+    lat, lon, _ = doc["mission"]["plannedHomePosition"]
+    doc["rallyPoints"]["points"] = [[lat + 0.001, lon + 0.001, 30.0], [lat - 0.001, lon + 0.002, 40.0]]
+    plan_file.write_text(json.dumps(doc))  # an operator's rally points, as QGroundControl adds them
+    (v,) = sitl(stack, 1, transport="tcp" if stack == "ardupilot" else "udp")
+    up = _ground("upload", "--connect", v.connect, "--sysid", str(v.sysid), "--fence", str(plan_file))
+    assert up.returncode == 0, up.stdout + up.stderr + _explain(None, [v], tmp_path)
+    back_file = tmp_path / "back.plan"
+    down = _ground("download", "--connect", v.connect, "--sysid", str(v.sysid), "--fence",
+                   "--out", str(back_file))
+    assert down.returncode == 0, down.stdout + down.stderr
+    sent, back = read_mission_file(plan_file), read_mission_file(back_file)
+    with_home = stack == "ardupilot"
+    assert len(sent.items) == len(back.items) > 200
+    assert differences(sent.vehicle_items(with_home), back.vehicle_items(with_home), with_home) == []
+    assert len(back.fence_items()) == len(sent.fence_items()) == 24
+    assert differences(sent.fence_items(), back.fence_items()) == []
+    assert differences(sent.rally_items(), back.rally_items()) == []

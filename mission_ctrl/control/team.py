@@ -115,6 +115,7 @@ def prepare_team(
     cfg = cfg or ControlConfig()
     say = log or (lambda s: None)
     link.wait_heartbeats(cfg.heartbeat_wait)
+    link.wait_booted(cfg.heartbeat_wait + 15.0)
     say(f"{len(sysids)} vehicles answering")
     kw = {"timeout": cfg.command_timeout, "retries": cfg.command_retries}
     rates = {m: hz * cfg.stream_scale for m, hz in telemetry.STREAMS.items()}

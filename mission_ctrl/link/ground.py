@@ -251,6 +251,15 @@ class GroundLink:
                 raise LinkError(f"timed out after {timeout:g} s waiting for {what}")
             self.pump(0.01)
 
+    def wait_booted(self, timeout: float = 30.0) -> None:
+        """Until no team vehicle says it is still booting (heartbeat ``system_status``
+        MAV_STATE_BOOT): real ArduPilot answers a mission upload in its first moments with
+        MAV_MISSION_NO_SPACE, before its storage is up. (MAV_STATE_UNINIT is not waited
+        out: simple devices send it for good.)"""
+        self.wait_for(lambda: all(v.system_status != mavlink.MAV_STATE_BOOT or not v.alive
+                                  for v in self.vehicles.values()), timeout,
+                      "the vehicles to finish booting (heartbeat system_status)")
+
     def wait_heartbeats(self, timeout: float = 10.0) -> None:
         """Until every team vehicle has sent a heartbeat (LinkError naming the missing)."""
         deadline = self.clock() + timeout

@@ -20,7 +20,7 @@ from coopsearch_dialect import mavlink
 
 from ..link import GroundLink, LinkError
 from ..link.mission import DownloadTx, UploadTx
-from .items import MissionItem, from_int_frame, to_int_frame
+from .items import POSITION_COMMANDS, MissionItem, from_int_frame, to_int_frame
 from .model import GeoPoint, Plan
 
 FENCE = mavlink.MAV_MISSION_TYPE_FENCE
@@ -113,6 +113,8 @@ def download(link: GroundLink, sysid: int, timeout: float = 60.0, fence: bool = 
         plan_kwargs.setdefault("vehicle_type", v.vehicle_type)
     if v.autopilot is not None:
         plan_kwargs.setdefault("firmware_type", v.autopilot)
+    if with_home and not items:  # ArduPilot with no mission at all sends none, not even home
+        with_home = False
     if not with_home and "home" not in plan_kwargs:
         plan_kwargs["home"] = _home(link, sysid, items)
     return Plan.from_vehicle_items(items, with_home=with_home, **plan_kwargs)
@@ -141,8 +143,9 @@ def differences(sent: Sequence[MissionItem], got: Sequence[MissionItem],
     """What differs between the items sent and those read back (empty: the same).
 
     Unused parameters a vehicle does not keep (NaN sent, 0 back, as ArduPilot does), the
-    ``current`` flag and, where item 0 is home, item 0 (ArduPilot writes its own home
-    there) do not count.
+    ``current`` flag, the frame of a command with no position (real ArduPilot reads an
+    RTL sent in MAV_FRAME_MISSION back in MAV_FRAME_GLOBAL) and, where item 0 is home,
+    item 0 (ArduPilot writes its own home there) do not count.
     """
     if len(sent) != len(got):
         return [f"{len(sent)} items sent, {len(got)} read back"]
@@ -151,6 +154,8 @@ def differences(sent: Sequence[MissionItem], got: Sequence[MissionItem],
     for a, b in list(zip(sent, got))[skip:]:
         a2 = replace(a, **{f"param{k}": getattr(b, f"param{k}") for k in range(1, 5)
                            if getattr(a, f"param{k}") != getattr(a, f"param{k}")})  # NaN
+        if a2.command not in POSITION_COMMANDS and not any(a2.params[4:]) and not any(b.params[4:]):
+            a2 = replace(a2, frame=b.frame)
         if not a2.matches(b, ignore_current=True, deg_tol=2e-7):
             out.append(f"item {a.seq}: sent {a}, read back {b}")
     return out
