@@ -222,6 +222,18 @@ class Link:
             self._encoders[key] = enc
         return enc
 
+    def set_signing_key(self, key: bytes | None) -> None:
+        """Sign with ``key`` from now on and accept only frames signed with it (None:
+        signing off, everything accepted): what SETUP_SIGNING does."""
+        self.signing_key = key
+        self.parser.signing.secret_key = key
+        self.parser.signing.allow_unsigned_callback = None if key is None else self._unsigned
+        for enc in self._encoders.values():
+            enc.signing.secret_key = key
+            enc.signing.sign_outgoing = key is not None
+            enc.signing.link_id = 0
+            enc.signing.timestamp = max(enc.signing.timestamp, signing_now())
+
     def send(self, sysid: int, compid: int, msg: Any) -> None:
         """Encode and send one message from component ``compid``."""
         if self.silent or self.closed:

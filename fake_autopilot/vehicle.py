@@ -32,6 +32,7 @@ from .services.ftp import FtpService
 from .services.heartbeat import HeartbeatService
 from .services.mission import MissionService
 from .services.param import ParamService
+from .services.signing import SigningService
 from .services.sensor import SensorComponent
 from .services.telemetry import TelemetryService
 
@@ -79,10 +80,12 @@ class Vehicle:
         self.commands = CommandService(self)
         self.ftp = FtpService(self)
         self.failsafe = FailsafeService(self)
+        self.signing = SigningService(self)
         self.sensor = SensorComponent(self, config.sensor_component, config.scan_retry_s,
                                       config.scan_retry_max_s)
         self.services: list[Service] = [self.heartbeat, self.telemetry, self.mission, self.params,
-                                        self.commands, self.ftp, self.sensor, self.failsafe]
+                                        self.commands, self.ftp, self.sensor, self.failsafe,
+                                        self.signing]
         # only services that do periodic work are called every tick
         self._tickers = [s for s in self.services if type(s).tick is not Service.tick]
         self._wall_tickers = [s for s in self.services if type(s).wall_tick is not Service.wall_tick]

@@ -1,8 +1,9 @@
 """``coopsearch-ground``: the ground side alone, for real vehicles and no simulator.
 
 Subcommands:
-  upload      send a mission file to a vehicle, and check it reads back
-  download    fetch a vehicle's mission into a mission file
+  upload         send a mission file to a vehicle, and check it reads back
+  download       fetch a vehicle's mission into a mission file
+  setup-signing  give a vehicle a MAVLink 2 signing key, and check it signs with it
 
 The simulator's ``coopsearch`` command offers these too, beside its own. Bad input ends
 with one line on stderr and exit status 2.
@@ -216,6 +217,35 @@ def cmd_download(args: argparse.Namespace) -> int:
     return 0
 
 
+SETUP_SIGNING_SENDS = 3  # SETUP_SIGNING has no answer: sent a few times, then checked
+
+
+def cmd_setup_signing(args: argparse.Namespace) -> int:
+    """Send the key unsigned (the vehicle has none yet), then listen with it: success is a
+    heartbeat signed with the key."""
+    from .link import GroundLink
+    from .link.signing import setup_signing_message
+
+    key = args.signing_key
+    args.signing_key = None
+    try:
+        with _vehicle_link(args) as link:
+            if link.vehicles[args.sysid].armed:
+                raise CliError(f"vehicle {args.sysid} is armed: autopilots take a signing key "
+                               "only while disarmed")
+            for _ in range(SETUP_SIGNING_SENDS):
+                link.send(setup_signing_message(args.sysid, key), args.sysid)
+                link.pump(0.1)
+        with GroundLink([args.connect], team=[args.sysid], signing_key=key) as link:
+            link.wait_heartbeats(args.timeout)
+    except LinkError as e:
+        raise TransferFailed(f"vehicle {args.sysid} does not sign with the key: {e} (does it "
+                             "take SETUP_SIGNING? ArduPilot does; PX4 only with MAV_SIGN_CFG)") from None
+    print(f"vehicle {args.sysid} signs with the key: give --signing-key to every tool that "
+          "talks to it")
+    return 0
+
+
 def add_ground_commands(sub: argparse._SubParsersAction) -> None:
     """The mission transfer commands, for this CLI and the simulator's."""
     for name, helptext in (("upload", "send a mission file to a vehicle and read it back"),
@@ -241,6 +271,17 @@ def add_ground_commands(sub: argparse._SubParsersAction) -> None:
                            help="also fetch the vehicle's geofence and rally points (into a "
                            ".plan file; a .waypoints file holds the mission only)")
             p.set_defaults(func=cmd_download)
+    p = sub.add_parser("setup-signing", help="give a vehicle a MAVLink 2 signing key",
+                       description="Send a vehicle SETUP_SIGNING with the key (as MAVProxy's "
+                       "'signing setup' does) and check that it then signs its frames with it.")
+    p.add_argument("--connect", type=endpoint, required=True, metavar="ENDPOINT",
+                   help="the vehicle's endpoint, as for upload")
+    p.add_argument("--sysid", type=sysid, required=True, help="the vehicle's system id, 1..255")
+    p.add_argument("--timeout", type=number(0.0, MAX_TIMEOUT_S, lo_open=True), default=10.0,
+                   help=f"seconds to wait for the vehicle's heartbeat (at most {MAX_TIMEOUT_S:g}; default 10)")
+    p.add_argument("--signing-key", type=signing_key_file, metavar="FILE", required=True,
+                   help="64 hex digits or a passphrase (its SHA-256), as --signing-key reads it")
+    p.set_defaults(func=cmd_setup_signing)
 
 
 def run_command(func: Callable[[argparse.Namespace], int], args: argparse.Namespace,

@@ -207,3 +207,41 @@ def test_the_direct_transport_refuses_a_signing_key(tmp_path):
                         "--signing-key", str(tmp_path / "k"), "--out", str(tmp_path / "o")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "--signing-key" in r.stderr and "Traceback" not in r.stderr
+
+
+def _ground_cli(*args: str):
+    import subprocess
+    import sys
+    return subprocess.run([sys.executable, "-m", "mission_ctrl.cli", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_setup_signing_gives_an_ardupilot_its_key_and_then_only_signed_frames_count(swarm, tmp_path):
+    v, endpoint = vehicle_sending_to_ground(swarm, None, "ardupilot")
+    keyfile = tmp_path / "key"
+    keyfile.write_text(KEY.hex())
+    r = _ground_cli("setup-signing", "--connect", endpoint, "--sysid", str(SYSID),
+                    "--signing-key", str(keyfile))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "signs with the key" in r.stdout and v.link.signing_key == KEY
+    with GroundLink([endpoint], team=[SYSID], signing_key=KEY) as link:
+        link.wait_heartbeats(10.0)
+        link.run_one(action.set_mode(SYSID, link.vehicles[SYSID].flavour, "GUIDED"), 10.0)
+    assert v.mode.name == "GUIDED"
+    with GroundLink([endpoint], team=[SYSID]) as link:  # without the key: heard, not obeyed
+        link.wait_heartbeats(10.0)
+        with pytest.raises(LinkError):
+            link.run_one(action.set_mode(SYSID, link.vehicles[SYSID].flavour, "LOITER",
+                                         timeout=0.2, retries=3), 5.0)
+    assert v.mode.name == "GUIDED" and v.stats["rx_rejected_unsigned"] > 0
+
+
+def test_setup_signing_is_refused_in_one_line_by_a_vehicle_that_does_not_take_it(swarm, tmp_path):
+    v, endpoint = vehicle_sending_to_ground(swarm, None, "px4")
+    keyfile = tmp_path / "key"
+    keyfile.write_text("a passphrase")
+    r = _ground_cli("setup-signing", "--connect", endpoint, "--sysid", str(SYSID), "--timeout", "2",
+                    "--signing-key", str(keyfile))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert r.stderr.count("\n") == 1 and "does not sign with the key" in r.stderr
+    assert v.link.signing_key is None and v.stats["rx_ignored"] > 0

@@ -178,3 +178,27 @@ def test_a_whole_plan_with_fence_and_rally_points_uploads_and_reads_back_equal(s
     assert len(back.fence_items()) == len(sent.fence_items()) == 24
     assert differences(sent.fence_items(), back.fence_items()) == []
     assert differences(sent.rally_items(), back.rally_items()) == []
+
+
+def test_arducopter_sitl_takes_a_signing_key_and_flies_the_search_signed(sitl, tmp_path):
+    vs = sitl("ardupilot", 2)
+    key = tmp_path / "key"
+    key.write_text("the team's passphrase")
+    for v in vs:
+        r = _ground("setup-signing", "--connect", v.connect, "--sysid", str(v.sysid), "--signing-key", str(key))
+        assert r.returncode == 0, r.stdout + r.stderr + _explain(None, vs, tmp_path)
+    out = tmp_path / "signed"
+    r = _search(out, vs, 4, "--signing-key", str(key))
+    assert r.returncode == 0, _explain(r, vs, out)
+    summary = _check_complete(out, 4, alive=2)
+    assert summary["link"]["received"] > 0
+    assert summary["link"]["unsigned"] == summary["link"]["bad_signature"] == 0
+    # ArduPilot enforces signing on its other ports (SITL's SERIAL0 counts as USB, where it
+    # takes unsigned frames too, as on a real vehicle's USB): SERIAL1 is TCP 5762 + 10 i
+    serial1 = f"tcp:127.0.0.1:{5762 + 10 * vs[0].instance}"
+    plain = _ground("download", "--connect", serial1, "--sysid", str(vs[0].sysid), "--timeout", "5",
+                    "--out", str(tmp_path / "unsigned.plan"))
+    assert plain.returncode == 1 and not (tmp_path / "unsigned.plan").exists(), plain.stdout + plain.stderr
+    signed = _ground("download", "--connect", serial1, "--sysid", str(vs[0].sysid), "--signing-key", str(key),
+                     "--out", str(tmp_path / "signed.plan"))
+    assert signed.returncode == 0 and (tmp_path / "signed.plan").exists(), signed.stdout + signed.stderr

@@ -92,6 +92,7 @@ class ArduPilot(Flavour):
         self.flight_sw_version = _version(4, 5, 7)
         self.unarmable = {"copter": (AUTO, RTL, LAND), "plane": (RTL,)}
         self.reposition_needs_mode_flag = True
+        self.takes_setup_signing = True
         self.link_loss = ARDUPILOT_LINK_LOSS
         self.default_streams_hz = {}
         self.roles = {

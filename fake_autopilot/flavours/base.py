@@ -145,6 +145,8 @@ class Flavour:
     # DO_REPOSITION's altitude: real PX4 reads it AMSL whatever the frame (a relative 30 m
     # lands the vehicle); ArduPilot honours the frame
     reposition_alt_amsl: bool = False
+    # SETUP_SIGNING over the link (ArduPilot); PX4 needs MAV_SIGN_CFG, not simulated
+    takes_setup_signing: bool = False
     mission_capacity: int = 500
     fence_capacity: int = 100
     rally_capacity: int = 20

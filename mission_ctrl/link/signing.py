@@ -26,7 +26,7 @@ LINK_ID = 0  # the link id the ground signs with (as the simulated autopilot doe
 NEW_STREAM_SLACK = 6_000_000  # 60 s in signing units: how old a new stream may start
 
 __all__ = ["LINK_ID", "SigningKeyError", "SignedParser", "load_signing_key", "new_signing_state",
-           "rejected_for_signature", "sign_outgoing", "signing_now", "stamp"]
+           "rejected_for_signature", "setup_signing_message", "sign_outgoing", "signing_now", "stamp"]
 
 
 class SigningKeyError(ValueError):
@@ -45,6 +45,13 @@ def load_signing_key(path: str) -> bytes:
     if not data.strip():
         raise SigningKeyError(f"signing key file {path} is empty")
     return key_from_file_bytes(data)
+
+
+def setup_signing_message(sysid: int, key: bytes, compid: int = mavlink.MAV_COMP_ID_AUTOPILOT1) -> Any:
+    """SETUP_SIGNING: give vehicle ``sysid`` the key (and the wall clock's timestamp), as
+    MAVProxy's ``signing setup`` does. Real ArduPilot takes it only when addressed to its
+    own component (1, not 0) and while disarmed; it answers nothing, it starts signing."""
+    return mavlink.MAVLink_setup_signing_message(sysid, compid, list(key), signing_now())
 
 
 def sign_outgoing(encoder: Any, key: bytes) -> None:
