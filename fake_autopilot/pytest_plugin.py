@@ -14,9 +14,17 @@ the command-line options ``--fake-autopilot``, ``--fake-speedup``, ``--[no-]fake
 ``@pytest.mark.fake_autopilot(**settings)`` for one test. A setting given to the factory
 wins over the marker, the marker over the command line, the command line over the ini file.
 
-An explicit ``faults=FaultConfig(...)`` replaces ``loss`` and ``latency_ms``. This module
-imports only pytest and the standard library; the simulator is imported inside the
-fixtures. See docs/testing.md.
+An explicit ``faults=FaultConfig(...)`` replaces ``loss`` and ``latency_ms``.
+
+``--fake-autopilot sitl-px4`` / ``sitl-ardupilot`` runs the same fixtures against real SITL
+(:mod:`fake_autopilot.sitl_fleet`, binaries from the variables in :data:`SITL`): a flavour
+named by a marker or a factory then picks that stack's SITL. What only the fake simulator
+can do is refused: on the command line or in the ini file a usage error, in a marker or a
+factory call (lockstep, faults, fake-only vehicle settings) and on the handle (``vehicle``,
+``fleet.swarm``) a skip that says why.
+
+This module imports only pytest and the standard library; the simulator is imported inside
+the fixtures. See docs/testing.md.
 """
 
 from __future__ import annotations
@@ -28,11 +36,20 @@ from typing import Any, Callable, Iterator
 import pytest
 
 FLAVOURS = ("px4", "ardupilot")  # fake_autopilot.flavours.FLAVOURS, spelled out to stay lazy
+# real SITL instead of the fake: choice -> (flavour, the variables its binaries come from);
+# fake_autopilot.sitl.STACKS[flavour].variables, spelled out to stay lazy
+SITL: dict[str, tuple[str, tuple[str, ...]]] = {
+    "sitl-px4": ("px4", ("PX4_SITL_BIN", "PX4_SITL_ETC")),
+    "sitl-ardupilot": ("ardupilot", ("ARDUPILOT_SITL_BIN", "ARDUPILOT_SITL_DEFAULTS")),
+}
+CHOICES = FLAVOURS + tuple(SITL)
+SITL_SETTINGS = ("home", "params", "vehicle")  # the VehicleConfig fields real SITL takes
 DEFAULTS: dict[str, Any] = {"autopilot": "px4", "speedup": 10.0, "lockstep": False,
                             "loss": 0.0, "latency_ms": 0.0, "seed": None}
 # setting -> (command-line flag, metavar, ini name, help)
 OPTIONS: dict[str, tuple[str, str, str, str]] = {
-    "autopilot": ("--fake-autopilot", "NAME", "fake_autopilot", "default autopilot flavour: px4 or ardupilot (px4)"),
+    "autopilot": ("--fake-autopilot", "NAME", "fake_autopilot",
+                  "default autopilot flavour: px4 or ardupilot (px4); sitl-px4 or sitl-ardupilot: real SITL"),
     "speedup": ("--fake-speedup", "X", "fake_speedup", "simulated seconds per wall second when free-running (10)"),
     "lockstep": ("--fake-lockstep", "", "fake_lockstep",
                  "simulated time moves only when the test steps it: fleet.step, wait_until (off)"),
@@ -54,7 +71,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
             parser.addini(ini, text, type="bool", default=False)
             continue
         kind = {"autopilot": str, "seed": int}.get(name, float)
-        choices = FLAVOURS if name == "autopilot" else None
+        choices = CHOICES if name == "autopilot" else None
         group.addoption(flag, type=kind, choices=choices, default=None, dest=f"fake_{name}", help=text,
                         metavar=None if choices else metavar)
         parser.addini(ini, text)
@@ -71,16 +88,51 @@ def _from_config(config: pytest.Config) -> dict[str, Any]:
                 continue
         out[name] = value
     try:
-        return _checked(out)
+        out = _checked(out)
     except ValueError as e:
         raise pytest.UsageError(f"coopsearch fixtures: {e}") from None
+    if out["autopilot"] in SITL:
+        refused = _simulator_only(out)
+        if refused:
+            raise pytest.UsageError(f"coopsearch fixtures: --fake-autopilot {out['autopilot']}: {refused}")
+    _need_variables(out["autopilot"])
+    return out
+
+
+def _need_variables(choice: str) -> None:
+    """UsageError naming the first variable a SITL choice needs that is unset or names no file."""
+    import os  # here: the module imports only pytest and the standard library's few
+
+    for var in SITL.get(choice, ("", ()))[1]:
+        value = os.environ.get(var)
+        if not value:
+            raise pytest.UsageError(f"coopsearch fixtures: --fake-autopilot {choice} needs {var} "
+                                    f"(set it to your SITL build; see docs/testing.md)")
+        if not os.path.exists(value):
+            raise pytest.UsageError(f"coopsearch fixtures: --fake-autopilot {choice} needs {var}, "
+                                    f"which names no file: {value}")
+
+
+def _simulator_only(s: dict[str, Any]) -> str | None:
+    """Why settings cannot run on real SITL (what only the fake simulator does), else None."""
+    if s.get("lockstep"):
+        return "real SITL has no lockstep clock (lockstep); it runs at its own speed factor"
+    faults = [k for k in ("loss", "latency_ms") if s.get(k)] + (["faults"] if s.get("faults") is not None else [])
+    if faults:
+        return f"real SITL has no fault injection ({', '.join(faults)})"
+    fake_only = sorted(k for k in s if k not in DEFAULTS and k not in ("faults", *SITL_SETTINGS))
+    if s.get("vehicle", "copter") != "copter":
+        fake_only.insert(0, f"vehicle={s['vehicle']!r}")
+    if fake_only:
+        return f"real SITL is a copter without the fake's vehicle settings ({', '.join(fake_only)})"
+    return None
 
 
 def _checked(s: dict[str, Any]) -> dict[str, Any]:
     """Converted and range-checked settings (ValueError names the bad one)."""
     s = dict(s)
-    if s["autopilot"] not in FLAVOURS:
-        raise ValueError(f"autopilot must be one of {', '.join(FLAVOURS)}, got {s['autopilot']!r}")
+    if s["autopilot"] not in CHOICES:
+        raise ValueError(f"autopilot must be one of {', '.join(CHOICES)}, got {s['autopilot']!r}")
     for name, kind in (("speedup", float), ("loss", float), ("latency_ms", float), ("seed", int)):
         if s[name] is not None:
             try:
@@ -109,6 +161,25 @@ def pytest_report_header(config: pytest.Config) -> str:
     return f"coopsearch fixtures: {s['autopilot']}, {clock}, loss {s['loss']:g}, latency {s['latency_ms']:g} ms"
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """A marker that asks for real SITL whose variables are missing stops the run at once."""
+    for item in items:
+        marker = item.get_closest_marker("fake_autopilot")
+        if marker is not None and marker.kwargs.get("autopilot") in SITL:
+            _need_variables(marker.kwargs["autopilot"])
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_pyfunc_call(pyfuncitem: pytest.Function) -> Any:
+    """What only the fake simulator has, asked of a SITL handle, skips the test saying so."""
+    try:
+        return (yield)
+    except Exception as e:
+        if type(e).__module__ == "fake_autopilot.sitl_fleet" and type(e).__name__ == "Unavailable":
+            pytest.skip(str(e))
+        raise
+
+
 def _test_settings(request: pytest.FixtureRequest) -> dict[str, Any]:
     """The session's settings with this test's ``fake_autopilot`` marker applied."""
     s = dict(request.config.stash[_SETTINGS])
@@ -118,8 +189,30 @@ def _test_settings(request: pytest.FixtureRequest) -> dict[str, Any]:
     return s
 
 
+def _on_sitl(session: dict[str, Any], s: dict[str, Any]) -> dict[str, Any]:
+    """In a SITL session a flavour named by a marker or a factory means that stack's SITL."""
+    if session["autopilot"] in SITL and s["autopilot"] in FLAVOURS:
+        return {**s, "autopilot": f"sitl-{s['autopilot']}"}
+    return s
+
+
+def _build_sitl(s: dict[str, Any], n: int, first_sysid: int, spacing_m: float) -> Any:
+    """A ready fleet of real SITL vehicles; skips the test for what only the fake can do."""
+    refused = _simulator_only(s)
+    if refused:
+        pytest.skip(f"{s['autopilot']}: {refused}")
+    _need_variables(s["autopilot"])
+    from fake_autopilot.sitl_fleet import start_fleet
+
+    extra = {k: s[k] for k in ("home", "params") if s.get(k) is not None}
+    return start_fleet(s["autopilot"], n, speedup=s["speedup"], first_sysid=first_sysid, spacing_m=spacing_m,
+                       **extra)
+
+
 def _build(settings: dict[str, Any], n: int, first_sysid: int, spacing_m: float) -> Any:
     """A started fleet of ``n`` vehicles from resolved settings (VehicleConfig fields pass through)."""
+    if settings["autopilot"] in SITL:
+        return _build_sitl(settings, n, first_sysid, spacing_m)
     from fake_autopilot import FaultConfig
     from fake_autopilot.testing import FakeFleet
 
@@ -146,20 +239,21 @@ def fake_fleet(request: pytest.FixtureRequest) -> Iterator[Callable[..., Any]]:
     made is stopped at teardown."""
     made: list[Any] = []
     base = _test_settings(request)
+    session = request.config.stash[_SETTINGS]
 
     def make(n: int = 1, autopilot: str | None = None, speedup: float | None = None, *,
              lockstep: bool | None = None, first_sysid: int = 1, spacing_m: float = 0.0, **more: Any) -> Any:
         given = {"autopilot": autopilot, "speedup": speedup, "lockstep": lockstep, **more}
         s = {**base, **{k: v for k, v in given.items() if v is not None or k not in DEFAULTS}}
-        fleet = _build(_checked(s), n, first_sysid, spacing_m)
+        fleet = _build(_on_sitl(session, _checked(s)), n, first_sysid, spacing_m)
         made.append(fleet)
         return fleet
 
     yield make
     errors = []
     for fleet in made:
-        fleet.stop()
-        if fleet.swarm.error is not None:
+        fleet.stop()  # a SITL fleet: every instance it started, SIGTERM then SIGKILL
+        if type(fleet).__name__ == "FakeFleet" and fleet.swarm.error is not None:
             errors.append(fleet.swarm.error)
     if errors:
         raise RuntimeError("the simulator's I/O thread failed during the test") from errors[0]

@@ -189,6 +189,23 @@ def _try_claim(stack: SitlStack, i: int) -> IO[str] | None:
     return None
 
 
+def _claim_exact(stack: SitlStack, i: int, timeout: float) -> tuple[int, IO[str]]:
+    """Instance ``i`` itself and its held lock file, waiting up to ``timeout`` s while another
+    process holds it (a PX4 instance's number fixes its system id)."""
+    if i not in stack.instances:
+        raise SitlError(f"{stack.name} SITL: no instance {i} (it has "
+                        f"{stack.instances.start}-{stack.instances.stop - 1})")
+    deadline = time.monotonic() + timeout
+    while True:
+        lock = _try_claim(stack, i)
+        if lock is not None:
+            return i, lock
+        if time.monotonic() > deadline:
+            raise SitlError(f"{stack.name} SITL: instance {i} not free within {timeout:g} s "
+                            f"(held or its ports in use)")
+        time.sleep(0.5)
+
+
 def _claim(stack: SitlStack, taken: set[int], timeout: float) -> tuple[int, IO[str]]:
     """The first free instance number and its held lock file, waiting up to ``timeout`` s."""
     deadline = time.monotonic() + timeout
@@ -263,11 +280,15 @@ class SitlVehicle:
 def start_sitl(stack_name: str, n: int = 1, first_sysid: int = 1, *, home: tuple[float, float, float] = HOME,
                speedup: float = 5.0, transport: str = "udp", workdir: Path | None = None,
                params: dict[str, float] | None = None,
-               claim_timeout: float = 300.0) -> list[SitlVehicle]:
+               claim_timeout: float = 300.0, instances: Sequence[int] | None = None) -> list[SitlVehicle]:
     """Start ``n`` instances of a stack (system ids ``first_sysid``..), each in a folder of
     its own under ``workdir`` (a new temporary one by default). They boot on their own;
-    the ground waits for their heartbeats and readiness as it would for real vehicles."""
+    the ground waits for their heartbeats and readiness as it would for real vehicles.
+    ``instances``: these instance numbers (``n`` of them) instead of the first free ones,
+    each waited for while another process holds it."""
     stack = get_stack(stack_name)
+    if instances is not None and len(instances) != n:
+        raise SitlError(f"{stack.name} SITL: {n} instances asked for, {len(instances)} instance numbers given")
     missing = stack.missing()
     if missing:
         raise SitlError(f"{stack.name} SITL: set {missing} (see docs/testing.md)")
@@ -277,7 +298,10 @@ def start_sitl(stack_name: str, n: int = 1, first_sysid: int = 1, *, home: tuple
     out: list[SitlVehicle] = []
     try:
         for k in range(n):
-            instance, lock = _claim(stack, {v.instance for v in out}, claim_timeout)
+            if instances is None:
+                instance, lock = _claim(stack, {v.instance for v in out}, claim_timeout)
+            else:
+                instance, lock = _claim_exact(stack, instances[k], claim_timeout)
             sysid = stack.sysid_of(instance, first_sysid + k)
             launch = stack.launch(instance, sysid, home, speedup, transport, dict(params or {}))
             wd = base / f"{stack.name}-{instance}"
