@@ -209,8 +209,7 @@ class Vehicle:
                 self.navigator.first_item():
             self.statustext("Mode change to %s failed: no mission" % mode.name, mav.MAV_SEVERITY_WARNING)
             return mav.MAV_RESULT_DENIED
-        if mode.behaviour in (fl.RTL, fl.LAND) and not self.armed:
-            return mav.MAV_RESULT_DENIED
+        # RTL and LAND are entered disarmed too, as real PX4 and ArduCopter do (docs/conformance.md)
         self.set_mode(mode, "ground station")
         return mav.MAV_RESULT_ACCEPTED
 
@@ -223,10 +222,10 @@ class Vehicle:
             if self.settling():
                 self.statustext(self.flavour.arm_refusal_text(self.settle_s - self.sim_time),
                                 mav.MAV_SEVERITY_CRITICAL)
-                return mav.MAV_RESULT_FAILED
+                return self.flavour.arm_refusal_result
             if self.mode.behaviour in self.flavour.unarmable.get(self.config.vehicle, ()):
                 self.statustext("Arm: Mode not armable", mav.MAV_SEVERITY_CRITICAL)
-                return mav.MAV_RESULT_FAILED
+                return self.flavour.arm_refusal_result
         self.armed = True
         self.ground_time = 0.0
         self.motors_off_in_air = False

@@ -41,6 +41,8 @@ ARDUPLANE_MODES = [
     ModeDef("RTL", 11, RTL), ModeDef("LOITER", 12, HOLD), ModeDef("TAKEOFF", 13, TAKEOFF),
     ModeDef("GUIDED", 15, GUIDED),
 ]
+# ArduCopter modes that run the position controller disarmed too (base_mode's GUIDED flag)
+COPTER_POSITION_MODES = frozenset({"GUIDED", "AUTO", "LOITER", "LAND", "CIRCLE", "POSHOLD", "BRAKE"})
 # ArduCopter and ArduPlane, by vehicle model
 ARDUPILOT_MODES = {"copter": ARDUCOPTER_MODES, "plane": ARDUPLANE_MODES}
 ARDUPILOT_INITIAL_MODES = {"copter": "STABILIZE", "plane": "MANUAL"}
@@ -92,6 +94,13 @@ class ArduPilot(Flavour):
         self.flight_sw_version = _version(4, 5, 7)
         self.unarmable = {"copter": (AUTO, RTL, LAND), "plane": (RTL,)}
         self.reposition_needs_mode_flag = True
+        self.takeoff_disarmed_result = mav.MAV_RESULT_FAILED  # do_user_takeoff refuses
+        self.rtl_land_on_ground = True
+        self.interval_answers = {mav.MAVLINK_MSG_ID_HEARTBEAT: mav.MAV_RESULT_ACCEPTED}
+        self.capabilities_left_out = mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        self.download_frames = {mav.MAV_FRAME_GLOBAL_INT: mav.MAV_FRAME_GLOBAL,
+                                mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: mav.MAV_FRAME_GLOBAL_TERRAIN_ALT}
         self.takes_setup_signing = True
         self.link_loss = ARDUPILOT_LINK_LOSS
         self.default_streams_hz = {}
@@ -106,6 +115,20 @@ class ArduPilot(Flavour):
 
     def modes(self, kind: str) -> list[ModeDef]:
         return ARDUPILOT_MODES[kind]
+
+    def base_mode(self, mode: ModeDef, armed: bool) -> int:
+        """As ArduCopter's GCS_MAVLINK_Copter::base_mode sets it: STABILIZE and MANUAL_INPUT
+        always, GUIDED while the position controller runs (the position modes; RTL only
+        armed), never AUTO. ArduPlane keeps the generic flags."""
+        if mode not in ARDUCOPTER_MODES:
+            return super().base_mode(mode, armed)
+        flags = (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+                 | mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
+        if mode.name in COPTER_POSITION_MODES or (armed and mode.behaviour == RTL):
+            flags |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
+        if armed:
+            flags |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        return flags
 
     def initial_mode(self, kind: str) -> ModeDef:
         return self.mode_by_name(kind, ARDUPILOT_INITIAL_MODES[kind])  # type: ignore[return-value]

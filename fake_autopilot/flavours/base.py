@@ -147,6 +147,27 @@ class Flavour:
     reposition_alt_amsl: bool = False
     # SETUP_SIGNING over the link (ArduPilot); PX4 needs MAV_SIGN_CFG, not simulated
     takes_setup_signing: bool = False
+    # MAV_RESULT of an arming refusal (still settling, a mode not armable): ArduCopter's
+    # prearm checks answer FAILED, PX4's commander TEMPORARILY_REJECTED
+    arm_refusal_result: int = mav.MAV_RESULT_FAILED
+    # NAV_TAKEOFF while disarmed: ArduCopter FAILED; PX4 ACCEPTED, and it switches to its
+    # takeoff mode (it climbs once armed)
+    takeoff_disarmed_result: int = mav.MAV_RESULT_DENIED
+    takeoff_disarmed_switches_mode: bool = False
+    # NAV_RETURN_TO_LAUNCH / NAV_LAND on the ground: ArduCopter switches mode (ACCEPTED)
+    rtl_land_on_ground: bool = False
+    # DO_FLIGHTTERMINATION while disarmed: PX4 DENIED; ArduCopter ACCEPTED (it disarms,
+    # which it is already). Armed, both terminate: PX4's heartbeat stays armed (motors
+    # forced off, arming state kept), ArduCopter's is disarmed.
+    terminate_disarmed_result: int = mav.MAV_RESULT_ACCEPTED
+    terminated_reports_armed: bool = False
+    # SET_MESSAGE_INTERVAL refused with this MAV_RESULT, the rate kept (PX4: HEARTBEAT and
+    # MISSION_CURRENT, no stream of its own, FAILED); ArduPilot ACCEPTS HEARTBEAT, rate kept
+    interval_answers: dict[int, int] = field(default_factory=dict)
+    # AUTOPILOT_VERSION capabilities the real autopilot does not announce
+    capabilities_left_out: int = 0
+    # MISSION_ITEM_INT frames as a download reports them (ArduPilot stores the non-INT frame)
+    download_frames: dict[int, int] = field(default_factory=dict)
     mission_capacity: int = 500
     fence_capacity: int = 100
     rally_capacity: int = 20
@@ -233,7 +254,7 @@ class Flavour:
             c |= mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
         else:
             c |= mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
-        return c
+        return c & ~self.capabilities_left_out
 
     def arm_refusal_text(self, remaining_s: float) -> str:
         return "Arming denied: estimator not ready"

@@ -45,13 +45,28 @@ class Px4(Flavour):
         self.unarmable = {"copter": (RTL, LAND), "plane": (RTL, LAND)}
         self.takeoff_alt_amsl = self.takeoff_mode = self.hold_after_takeoff = True
         self.reposition_alt_amsl = True
+        # commander's arming checks; without manual control (SIH has no RC) the manual
+        # modes are not armable (measured against PX4 SITL: docs/conformance.md)
+        self.arm_refusal_result = mav.MAV_RESULT_TEMPORARILY_REJECTED
+        self.unarmable = {"copter": (RTL, LAND, HOLD, STRAIGHT), "plane": (RTL, LAND, HOLD, STRAIGHT)}
+        self.takeoff_disarmed_result = mav.MAV_RESULT_ACCEPTED
+        self.takeoff_disarmed_switches_mode = True
+        self.rtl_land_on_ground = True  # NAV_RETURN_TO_LAUNCH / NAV_LAND disarmed: ACCEPTED
+        self.terminate_disarmed_result = mav.MAV_RESULT_DENIED
+        self.terminated_reports_armed = True
+        # MavlinkReceiver::set_message_interval: HEARTBEAT is refused, and MISSION_CURRENT
+        # has no stream (the mission manager sends it at its own rate): PX4_ERROR, FAILED
+        self.interval_answers = {mav.MAVLINK_MSG_ID_HEARTBEAT: mav.MAV_RESULT_FAILED,
+                                 mav.MAVLINK_MSG_ID_MISSION_CURRENT: mav.MAV_RESULT_FAILED}
+        self.capabilities_left_out = mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
         self.link_loss = PX4_LINK_LOSS
         self.default_streams_hz = {
             mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
             mav.MAVLINK_MSG_ID_GPS_RAW_INT: 1.0, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
             mav.MAVLINK_MSG_ID_ATTITUDE: 5.0, mav.MAVLINK_MSG_ID_VFR_HUD: 2.0,
             mav.MAVLINK_MSG_ID_HOME_POSITION: 0.5, mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
-            mav.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+            mav.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 1.0,
+            mav.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
         }
         self.roles = {
             "disarm_delay": Role("COM_DISARM_PRFLT"), "wp_speed": Role("MPC_XY_CRUISE"),
@@ -70,6 +85,22 @@ class Px4(Flavour):
             ModeDef("AUTO.READY", m(4, 1), HOLD), ModeDef("STABILIZED", m(7), STRAIGHT),
             ModeDef("ACRO", m(5), STRAIGHT),
         ]
+
+    def base_mode(self, mode: ModeDef, armed: bool) -> int:
+        """As PX4's HEARTBEAT stream sets it: every AUTO.* mode (Hold too) and OFFBOARD are
+        AUTO|GUIDED|STABILIZE, POSCTL MANUAL_INPUT|STABILIZE|GUIDED, the other manual modes
+        MANUAL_INPUT|STABILIZE."""
+        main = (mode.custom_mode >> 16) & 0xFF
+        flags = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+        if main in (PX4_MAIN["AUTO"], PX4_MAIN["OFFBOARD"]):
+            flags |= mav.MAV_MODE_FLAG_AUTO_ENABLED | mav.MAV_MODE_FLAG_GUIDED_ENABLED
+        else:
+            flags |= mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+            if main == PX4_MAIN["POSCTL"]:
+                flags |= mav.MAV_MODE_FLAG_GUIDED_ENABLED
+        if armed:
+            flags |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        return flags
 
     def initial_mode(self, kind: str) -> ModeDef:
         return self.mode_by_name(kind, "AUTO.LOITER")  # type: ignore[return-value]

@@ -117,7 +117,9 @@ class CommandService(Service):
         v = self.v
         if not v.armed:
             v.statustext("Takeoff denied: not armed", mav.MAV_SEVERITY_WARNING)
-            return R.MAV_RESULT_DENIED
+            if v.flavour.takeoff_disarmed_switches_mode:  # PX4: AUTO.TAKEOFF, climbing once armed
+                v.set_mode(v.flavour.mode_for(v.config.vehicle, fl.TAKEOFF), reason="takeoff")
+            return v.flavour.takeoff_disarmed_result
         if v.state.airborne:
             return v.model.airborne_takeoff_result
         alt = c.param(7)
@@ -140,13 +142,13 @@ class CommandService(Service):
 
     @handles(mav.MAV_CMD_NAV_LAND)
     def land(self, c: Cmd) -> int:
-        if not self.v.state.airborne:
+        if not self.v.state.airborne and not self.v.flavour.rtl_land_on_ground:
             return R.MAV_RESULT_DENIED
         return self._mode_for(fl.LAND, "land")
 
     @handles(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
     def rtl(self, c: Cmd) -> int:
-        if not self.v.armed:
+        if not self.v.armed and not self.v.flavour.rtl_land_on_ground:
             return R.MAV_RESULT_DENIED
         return self._mode_for(fl.RTL, "rtl")
 
@@ -257,6 +259,8 @@ class CommandService(Service):
         p1 = c.param(1)
         if p1 is None or p1 < 0.5:
             return R.MAV_RESULT_ACCEPTED  # "no termination"
+        if not self.v.armed and not self.v.state.airborne:
+            return self.v.flavour.terminate_disarmed_result  # nothing to stop
         self.v.terminate("Flight termination commanded")
         return R.MAV_RESULT_ACCEPTED
 

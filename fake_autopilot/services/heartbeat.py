@@ -35,8 +35,9 @@ class HeartbeatService(Service):
 
     def message(self) -> Any:
         v = self.v
+        armed = v.armed or (v.terminated and v.flavour.terminated_reports_armed)
         return mav.MAVLink_heartbeat_message(
-            v.mav_type, v.flavour.autopilot, v.flavour.base_mode(v.mode, v.armed),
+            v.mav_type, v.flavour.autopilot, v.flavour.base_mode(v.mode, armed),
             v.mode.custom_mode, v.system_status(), 3)
 
     def send_now(self) -> None:

@@ -324,6 +324,7 @@ class MissionService(Service):
     def _send_item(self, partner: tuple[int, int], m: Any, it: MissionItem) -> None:
         mtype = self._mtype(m)
         cur = 1 if (mtype == MT.MAV_MISSION_TYPE_MISSION and it.seq == self.v.navigator.current) else 0
+        it = replace(it, frame=self.v.flavour.download_frames.get(it.frame, it.frame))
         if m.get_type() == "MISSION_REQUEST":
             self.send(MT.MAVLink_mission_item_message(
                 partner[0], partner[1], it.seq, it.frame, it.command, cur, it.autocontinue, it.param1,

@@ -75,6 +75,9 @@ class TelemetryService(Service):
         if not (math.isfinite(msgid) and math.isfinite(interval_us)) or int(msgid) != msgid:
             return M.MAV_RESULT_DENIED
         mid = int(msgid)
+        answer = self.v.flavour.interval_answers.get(mid)
+        if answer is not None:  # the autopilot keeps this message's rate to itself
+            return answer
         if mid not in self.builders or mid == M.MAVLINK_MSG_ID_HEARTBEAT:
             return M.MAV_RESULT_UNSUPPORTED if mid not in self.builders else M.MAV_RESULT_DENIED
         if interval_us == -1:

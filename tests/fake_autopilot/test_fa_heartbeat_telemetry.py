@@ -81,9 +81,10 @@ def test_get_message_interval_answers_message_interval(ground, make_vehicle):
     assert mi.message_id == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT and mi.interval_us == 200_000
 
 
+# as real PX4 and ArduCopter SITL announce them (docs/conformance.md): PX4 says bytewise,
+# ArduPilot names no encoding (clients take C-cast for ArduPilot)
 @pytest.mark.parametrize("flavour,encoding_bit", [
-    ("px4", mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE),
-    ("ardupilot", mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)])
+    ("px4", mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE), ("ardupilot", 0)])
 def test_autopilot_version_reports_true_capabilities(ground, make_vehicle, flavour, encoding_bit):
     v = make_vehicle(autopilot=flavour)
     ack = ground.command(v.sysid, mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
@@ -91,7 +92,8 @@ def test_autopilot_version_reports_true_capabilities(ground, make_vehicle, flavo
     av = ground.wait("AUTOPILOT_VERSION")
     caps = av.capabilities
     assert caps & mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT and caps & mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    assert caps & encoding_bit
+    encodings = mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    assert caps & encodings == encoding_bit
     assert not caps & mav.MAV_PROTOCOL_CAPABILITY_FTP  # FTP is NAKed, so not claimed
 
 
