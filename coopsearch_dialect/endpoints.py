@@ -202,6 +202,17 @@ def split_frames(buf: bytearray) -> list[bytes]:
     return out
 
 
+def frame_header(frame: bytes) -> tuple[int, int] | None:
+    """(system id, message id) read off a MAVLink 1 or 2 frame's header, without decoding
+    or checking it; None for bytes that are no frame. For routing and filtering frames at
+    hundreds a second, where a full decode in Python costs too much."""
+    if len(frame) >= 12 and frame[0] == _MAGIC_V2:
+        return frame[5], frame[7] | frame[8] << 8 | frame[9] << 16
+    if len(frame) >= 8 and frame[0] == _MAGIC_V1:
+        return frame[3], frame[5]
+    return None
+
+
 class _Stream:
     """One byte stream (a socket or a serial fd): what arrived and what waits to be sent."""
 

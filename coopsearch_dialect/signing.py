@@ -1,10 +1,13 @@
-"""MAVLink 2 signing as both sides of the project use it: the key file's format and the
-signing clock, so a keyed vehicle and a keyed ground agree by construction."""
+"""MAVLink 2 signing as both sides of the project use it: the key file's format, the
+signing clock and the check of a received frame, so a keyed vehicle and a keyed ground
+agree by construction."""
 
 from __future__ import annotations
 
 import hashlib
+import struct
 import time
+from typing import Any
 
 SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
 
@@ -26,3 +29,28 @@ def key_from_file_bytes(data: bytes) -> bytes:
     except (UnicodeDecodeError, ValueError):
         pass
     return hashlib.sha256(data).digest()
+
+
+NEW_STREAM_SLACK = 6_000_000  # 60 s in signing units: how old a new stream may start
+_TIMESTAMP = struct.Struct("<IH")
+
+
+def signature_verdict(signing: Any, msgbuf: bytes, src_system: int, src_component: int) -> str | None:
+    """Why a signed frame is refused (``"bad_signature"``, ``"replayed"``), or None when it
+    is good, whose timestamp then becomes its stream's. The signature is checked first, so
+    a forged frame changes nothing; then the stream's (link id, system, component)
+    timestamp must move forward, and a new stream may not start more than a minute old.
+    ``signing``: a pymavlink ``MAVLinkSigning`` with the key and the stream timestamps."""
+    h = hashlib.sha256()
+    h.update(signing.secret_key)
+    h.update(msgbuf[:-6])
+    if h.digest()[:6] != bytes(msgbuf[-6:]):
+        return "bad_signature"
+    tlow, thigh = _TIMESTAMP.unpack(msgbuf[-12:-6])
+    ts = tlow + (thigh << 32)
+    stream = (msgbuf[-13], src_system, src_component)
+    last = signing.stream_timestamps.get(stream)
+    if (ts <= last) if last is not None else (ts + NEW_STREAM_SLACK < signing_now()):
+        return "replayed"
+    signing.stream_timestamps[stream] = ts
+    return None

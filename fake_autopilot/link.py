@@ -13,7 +13,6 @@ datagrams or frames, the way a radio or network loses them.
 
 from __future__ import annotations
 
-import hashlib
 import heapq
 import math
 import random
@@ -27,7 +26,7 @@ from typing import Any, Callable
 
 from coopsearch_dialect import mavlink as mav
 from coopsearch_dialect.endpoints import EndpointSpec, StreamPort, parse_endpoint
-from coopsearch_dialect.signing import key_from_file_bytes, signing_now
+from coopsearch_dialect.signing import key_from_file_bytes, signature_verdict, signing_now
 
 
 def load_signing_key(path: str) -> bytes:
@@ -76,24 +75,12 @@ class _Parser(mav.MAVLink):
         self.signed_failed = False
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
-        key = self.signing.secret_key
-        h = hashlib.sha256()
-        h.update(key)
-        h.update(msgbuf[:-6])
-        if h.digest()[:6] != bytes(msgbuf[-6:]):
-            self.stats["rx_rejected_bad_signature"] += 1
-            self.signed_failed = True
-            return False
-        tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
-        ts = tlow + (thigh << 32)
-        stream = (msgbuf[-13], srcSystem, srcComponent)
-        last = self.signing.stream_timestamps.get(stream)
-        if (last is not None and ts <= last) or (last is None and ts + 6_000_000 < signing_now()):
-            self.stats["rx_rejected_replay"] += 1
-            self.signed_failed = True
-            return False
-        self.signing.stream_timestamps[stream] = ts
-        return True
+        verdict = signature_verdict(self.signing, msgbuf, srcSystem, srcComponent)
+        if verdict is None:
+            return True
+        self.stats["rx_rejected_bad_signature" if verdict == "bad_signature" else "rx_rejected_replay"] += 1
+        self.signed_failed = True
+        return False
 
 
 class _Writer:

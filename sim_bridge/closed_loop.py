@@ -128,7 +128,8 @@ def _control_config(source, opts: LoopOptions) -> ControlConfig:
     return ControlConfig(strict=source.strict, step_timeout=opts.step_timeout,
                          stream_scale=source.stream_scale,
                          slow_search_telemetry=source.slow_search_telemetry,
-                         command_timeout=source.retry_s)
+                         command_timeout=source.retry_s,
+                         quiet_streams=not opts.gcs)  # a watching station may want them
 
 
 def _summary_extra(source, link: GroundLink, ctl: SearchController, opts: LoopOptions,

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from coopsearch_dialect import ScanSender, mavlink
+from coopsearch_dialect.endpoints import frame_header, split_frames
 from mission_ctrl.geo import GeoGrid
 from mission_ctrl.link import LinkError
 from mission_ctrl.link.signing import sign_outgoing, stamp
@@ -68,6 +69,11 @@ class _Vehicle:
     doomed: str | None = None
     terminated_at: float | None = None
     encoder: Any = None
+    index: int = -1  # its place in the team (and its ground port), once chosen
+
+
+# the frames the bridge decodes; every other frame is routed by its header alone
+DECODED = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT})
 
 
 def _is_autopilot(m: Any) -> bool:
@@ -132,6 +138,7 @@ class ExternalBridge:
             v.to_ground.bind(("127.0.0.1", 0))
             v.to_ground.setblocking(False)
             v.encoder = self._encoder(x, SENSOR_COMPID)
+            v.index = len(self.vehicles)
             self.vehicles.append(v)
         return team
 
@@ -200,18 +207,31 @@ class ExternalBridge:
         if self.ground_ports is None or v.to_ground is None:
             return
         try:
-            v.to_ground.sendto(data, ("127.0.0.1", self.ground_ports[self.vehicles.index(v)]))
+            v.to_ground.sendto(data, ("127.0.0.1", self.ground_ports[v.index]))
         except OSError:
             pass
 
     def _from_link(self, ln: _Link, data: bytes, addr: Any) -> None:
-        for m in ln.endpoint.parser(addr).parse_buffer(data) or []:
-            if m.get_type() == "BAD_DATA":
-                continue
-            x = m.get_srcSystem()
+        """Route each frame by its header; decode only what the world reads (heartbeats,
+        positions). Real PX4 sends hundreds of frames a second per vehicle: decoding them
+        all, in Python, is what made a busy machine fall seconds behind. The ground checks
+        every frame it gets (CRC, signature), so the bridge need not."""
+        frames = [data] if ln.endpoint.stream else split_frames(bytearray(data))
+        for frame in frames:
+            head = frame_header(frame)
+            if head is None:
+                continue  # bytes that start no frame
+            x, msgid = head
             v = self.heard.get(x)
-            if v is None and _is_autopilot(m) and not self.vehicles:
-                v = self.heard[x] = _Vehicle(ln, x)
+            if msgid in DECODED:
+                msgs = ln.endpoint.parser(addr).parse_buffer(frame) or []
+                m = msgs[0] if msgs else None
+                if m is None or m.get_type() == "BAD_DATA":
+                    continue
+                if v is None and _is_autopilot(m) and not self.vehicles:
+                    v = self.heard[x] = _Vehicle(ln, x)
+            else:
+                m = None
             if v is None or v.to_ground is None and self.vehicles:
                 self.foreign += 1  # not one of the team
                 continue
@@ -219,10 +239,10 @@ class ExternalBridge:
                 self.clashes.setdefault(ln.endpoint.spec, x)
                 continue
             ln.heard_at[x] = addr
-            if m.get_type() == "GLOBAL_POSITION_INT":
+            if m is not None and msgid == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
                 with self.lock:
                     v.lat, v.lon, v.alt = m.lat / 1e7, m.lon / 1e7, m.relative_alt / 1000.0
-            self._to_ground(v, bytes(m.get_msgbuf()))
+            self._to_ground(v, frame)
 
     def _from_ground(self, v: _Vehicle, data: bytes) -> None:
         if v.ground_parser is None:

@@ -184,11 +184,7 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
 
     t0, error, finished = time.perf_counter(), None, False
     try:
-        key = companions.key_file(opts.signing_key) if opts.signing_key else None
-        ports = companions.start(companion_args(s, out, strategy, seed, source.sysids,
-                                                mesh.port, link.transport.endpoints[0].local_port,
-                                                key, source.strict))
-        source.start(ports)
+        source.start(_launch(companions, s, out, strategy, seed, source, mesh, link, opts))
         if log:
             log(f"{q.N} onboard planners started")
         watcher.run(on_step)
@@ -206,9 +202,33 @@ def run_onboard(scenario: Scenario, strategy: str, seed: int, out: Path, opts: A
         link.close()
         writer.close()
         tap.close()
+        failed = finished and error is None and _none_searched(codes, watcher, out)
         summary = _finish(s, strategy, seed, sim, session, watcher, mesh, writer, source,
-                          time.perf_counter() - t0, error or source.error, codes)
+                          time.perf_counter() - t0, error or failed or source.error, codes)
+    if failed:
+        raise LinkError(failed)
     return summary
+
+
+def _launch(companions: Companions, s: Scenario, out: Path, strategy: str, seed: int, source: Any,
+            mesh: SimMesh, link: GroundLink, opts: Any) -> list[int]:
+    """Start one companion per vehicle; the ports of their autopilot links."""
+    key = companions.key_file(opts.signing_key) if opts.signing_key else None
+    return companions.start(companion_args(s, out, strategy, seed, source.sysids, mesh.port,
+                                           link.transport.endpoints[0].local_port, key,
+                                           source.strict))
+
+
+def _none_searched(codes: list[int | None], watcher: Watcher, out: Path) -> str | None:
+    """Why the run failed if every companion exited with an error before its first step
+    (the run is no search then, whatever the watch saw), else None."""
+    if not codes or any(c == 0 or watcher.cells[i] for i, c in enumerate(codes)):
+        return None
+    try:
+        last = (out / "onboard-1.log").read_text(errors="replace").strip().splitlines()[-1]
+    except (OSError, IndexError):
+        last = f"status {codes[0]}"
+    return f"every onboard planner failed before the search; planner 1: {last[:300]}"
 
 
 def _links(link: GroundLink, mesh: SimMesh) -> dict[str, int]:

@@ -229,3 +229,17 @@ def test_onboard_planners_fly_external_autopilots(tmp_path):
     assert [int(r[0]) for r in got[1:]] == list(range(16))
     assert all(v["planner"] == "searched to the end" for v in summary["vehicles"])
     assert not procs_with(str(tmp_path / "ext"))
+
+
+def test_a_run_whose_every_planner_failed_before_its_first_step_is_a_failure_naming_why(tmp_path):
+    from types import SimpleNamespace
+
+    from sim_bridge.onboard_run import _none_searched
+
+    (tmp_path / "onboard-1.log").write_text("onboard 1: 1 vehicles answering\n"
+                                            "coopsearch: error: requesting telemetry failed\n")
+    none_flew = SimpleNamespace(cells=[[], [], []])
+    why = _none_searched([1, 1, 1], none_flew, tmp_path)
+    assert why is not None and why.endswith("coopsearch: error: requesting telemetry failed")
+    assert _none_searched([1, 0, 1], none_flew, tmp_path) is None  # one searched to the end
+    assert _none_searched([1, 1, 1], SimpleNamespace(cells=[[], [3], []]), tmp_path) is None

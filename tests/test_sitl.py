@@ -8,9 +8,10 @@ other test holds (lock files and the instances' own ports), so parallel workers 
 share one; every process is stopped by the test that started it.
 
 What real firmware is asked for here, on both stacks: the ground-planned search with
-three vehicles (UDP; ArduPilot also over its TCP ports), one of them killed mid-search;
-onboard planners, one companion per vehicle; a plan uploaded with its fence and rally
-points and read back equal.
+three vehicles over UDP, one of them killed mid-search; onboard planners, one companion per
+vehicle; a whole plan uploaded with its fence and rally points and read back equal. On
+ArduCopter also: three vehicles over its own TCP ports, given a signing key with
+``setup-signing`` and flown signed.
 """
 
 from __future__ import annotations
@@ -92,25 +93,16 @@ def _check_complete(out: Path, steps: int, alive: int) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
-@pytest.mark.parametrize("stack, transport", [("ardupilot", "udp"), ("ardupilot", "tcp"), ("px4", "udp")])
-def test_the_ground_flies_three_sitl_vehicles_through_the_search(sitl, tmp_path, stack, transport):
-    vs = sitl(stack, 3, transport=transport)
-    out = tmp_path / "run"
-    r = _search(out, vs, 6)
-    assert r.returncode == 0, _explain(r, vs, out)
-    summary = _check_complete(out, 6, alive=3)
-    assert summary["error"] is None
-    assert [v["sysid"] for v in summary["vehicles"]] == sorted(v.sysid for v in vs)
-    assert all(v["alive"] and len(v["cells"]) == 7 for v in summary["vehicles"])
-    assert summary["world"]["scans"] >= 18
-
-
 @pytest.mark.parametrize("stack", ["ardupilot", "px4"])
-def test_a_sitl_vehicle_killed_mid_search_is_lost_and_the_others_finish(sitl, tmp_path, stack):
+def test_the_ground_flies_three_sitl_vehicles_over_udp_and_one_killed_mid_search_is_lost(sitl, tmp_path,
+                                                                                         stack):
+    """Three vehicles search; at step 2 the third one's process is killed (it stops talking
+    at once, as a vehicle shot down does): it is lost for its silence, the two others
+    finish every step."""
     vs = sitl(stack, 3)
     out = tmp_path / "run"
     connects = [a for v in vs for a in ("--connect", v.connect)]
-    steps = 12
+    steps = 10
     run = subprocess.Popen(_cli("run", "--transport", "mavlink", *connects, *SMALL,
                                 "--steps", str(steps), "--out", str(out), "--quiet"),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -121,7 +113,7 @@ def test_a_sitl_vehicle_killed_mid_search_is_lost_and_the_others_finish(sitl, tm
             assert run.poll() is None, _explain(None, vs, out) + run.communicate()[1]
             assert time.monotonic() < deadline, "the search did not reach step 2"
             time.sleep(0.2)
-        vs[2].kill()  # vehicle 3 stops talking at once, as a vehicle shot down does
+        vs[2].kill()
         stdout, stderr = run.communicate(timeout=RUN_TIMEOUT)
     finally:
         if run.poll() is None:
@@ -129,10 +121,13 @@ def test_a_sitl_vehicle_killed_mid_search_is_lost_and_the_others_finish(sitl, tm
             run.wait(10)
     assert run.returncode == 0, stdout + stderr + _explain(None, vs, out)
     summary = _check_complete(out, steps, alive=2)
+    assert summary["error"] is None
+    assert [v["sysid"] for v in summary["vehicles"]] == sorted(v.sysid for v in vs)
     lost = summary["vehicles"][2]
     assert not lost["alive"] and "silent" in lost["lost"], lost
-    assert len(lost["cells"]) < steps + 1
+    assert 3 <= len(lost["cells"]) < steps + 1
     assert all(v["alive"] and len(v["cells"]) == steps + 1 for v in summary["vehicles"][:2])
+    assert summary["world"]["scans"] >= 2 * steps + 2
 
 
 @pytest.mark.parametrize("stack", ["ardupilot", "px4"])
@@ -180,17 +175,22 @@ def test_a_whole_plan_with_fence_and_rally_points_uploads_and_reads_back_equal(s
     assert differences(sent.rally_items(), back.rally_items()) == []
 
 
-def test_arducopter_sitl_takes_a_signing_key_and_flies_the_search_signed(sitl, tmp_path):
-    vs = sitl("ardupilot", 2)
+def test_three_arducopter_sitl_vehicles_take_a_signing_key_and_fly_the_search_signed_over_tcp(sitl, tmp_path):
+    """ArduCopter's own TCP ports (5760 + 10 i); each vehicle is given the key
+    (setup-signing), then the whole search is signed."""
+    vs = sitl("ardupilot", 3, transport="tcp")
     key = tmp_path / "key"
     key.write_text("the team's passphrase")
     for v in vs:
         r = _ground("setup-signing", "--connect", v.connect, "--sysid", str(v.sysid), "--signing-key", str(key))
         assert r.returncode == 0, r.stdout + r.stderr + _explain(None, vs, tmp_path)
     out = tmp_path / "signed"
-    r = _search(out, vs, 4, "--signing-key", str(key))
+    r = _search(out, vs, 6, "--signing-key", str(key))
     assert r.returncode == 0, _explain(r, vs, out)
-    summary = _check_complete(out, 4, alive=2)
+    summary = _check_complete(out, 6, alive=3)
+    assert summary["error"] is None
+    assert [v["sysid"] for v in summary["vehicles"]] == sorted(v.sysid for v in vs)
+    assert all(v["alive"] and len(v["cells"]) == 7 for v in summary["vehicles"])
     assert summary["link"]["received"] > 0
     assert summary["link"]["unsigned"] == summary["link"]["bad_signature"] == 0
     # ArduPilot enforces signing on its other ports (SITL's SERIAL0 counts as USB, where it

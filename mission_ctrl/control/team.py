@@ -41,6 +41,8 @@ class ControlConfig:
     strict: bool = True  # lockstep: decide with exact knowledge of deaths
     stream_scale: float = 1.0  # telemetry rates times this (rates are in the vehicle's time)
     slow_search_telemetry: bool = True  # positions at 1 Hz once the search runs
+    quiet_streams: bool = True  # turn off the high-rate streams the search never reads
+    # (telemetry.QUIET_STREAMS); off when a ground station watches through this link
     command_timeout: float = 0.3  # s before a command without ack is sent again
     command_retries: int = 40  # at 50% loss each way a round trip fails 3 times in 4:
     # 21 tries left one setup command in 400 unanswered, 41 one in 100,000
@@ -114,10 +116,16 @@ def prepare_team(
     """Heartbeats, streams, GUIDED, arm, take off, fly to the start cells."""
     cfg = cfg or ControlConfig()
     say = log or (lambda s: None)
+    if cfg.quiet_streams:  # a PX4 floods its link before anything is asked: read none of that
+        link.transport.skip = frozenset(telemetry.QUIET_STREAMS)
     link.wait_heartbeats(cfg.heartbeat_wait)
     link.wait_booted(cfg.heartbeat_wait + 15.0)
     say(f"{len(sysids)} vehicles answering")
     kw = {"timeout": cfg.command_timeout, "retries": cfg.command_retries}
+    loud = [s for s in sysids if _flavour(link, s).streams_unasked]
+    if cfg.quiet_streams and loud:  # first: a PX4's unasked flood is what drowns the answers
+        link.run([tx for s in loud for tx in telemetry.quiet_streams(
+            s, timeout=cfg.command_timeout, retries=3)], 5.0)  # best effort: a courtesy
     rates = {m: hz * cfg.stream_scale for m, hz in telemetry.STREAMS.items()}
     request_telemetry(link, sysids, rates, kw, say)
     link.wait_for(lambda: all(link.vehicles[s].lat is not None for s in sysids), 20.0,

@@ -21,6 +21,9 @@ __all__ = ["FORMS", "Endpoint", "EndpointError", "EndpointSpec", "StreamEndpoint
            "check_endpoint", "parse_endpoint"]
 
 
+RCVBUF = 1 << 21  # bytes of a UDP endpoint's receive buffer (the kernel caps it)
+
+
 class Endpoint:
     """One ground endpoint with per-peer parsers; :meth:`open` makes the right kind."""
 
@@ -87,6 +90,8 @@ class UdpEndpoint(Endpoint):
         self.peer: Addr | None = None
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
+        # room for a burst: real PX4 sends hundreds of frames a second per vehicle
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF)
         try:
             if s.kind == "udpin":
                 self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

@@ -51,6 +51,7 @@ class Flavour:
     # NaN for PX4, as the spec and MAVSDK send it; 0 for ArduPilot, which reads 0 so and
     # whose SITL aborts on the floating-point exception of a NaN it converts
     default_param: float = 0.0
+    streams_unasked: bool = False  # PX4 streams at high rates before anything is asked
 
     def matches(self, autopilot: int, vehicle_type: int) -> bool:
         """Whether a HEARTBEAT with these fields comes from this flavour."""
@@ -130,7 +131,8 @@ class PX4(Flavour):
 
 
 PX4_FLAVOUR = register(PX4("PX4", "px4", mavlink.MAV_AUTOPILOT_PX4, item0_is_home=False,
-                           takeoff_altitude_amsl=True, default_param=float("nan")))
+                           takeoff_altitude_amsl=True, default_param=float("nan"),
+                           streams_unasked=True))
 ARDUCOPTER = register(ArduPilot("ArduCopter", "ardupilot", mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                 item0_is_home=True, takeoff_altitude_amsl=False,
                                 modes=tuple(ARDUCOPTER_MODES.items())))

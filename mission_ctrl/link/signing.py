@@ -16,14 +16,12 @@ replayed from another address is still a replay.
 
 from __future__ import annotations
 
-import hashlib
 from typing import Any
 
 from coopsearch_dialect import mavlink
-from coopsearch_dialect.signing import key_from_file_bytes, signing_now
+from coopsearch_dialect.signing import key_from_file_bytes, signature_verdict, signing_now
 
 LINK_ID = 0  # the link id the ground signs with (as the simulated autopilot does)
-NEW_STREAM_SLACK = 6_000_000  # 60 s in signing units: how old a new stream may start
 
 __all__ = ["LINK_ID", "SigningKeyError", "SignedParser", "load_signing_key", "new_signing_state",
            "rejected_for_signature", "setup_signing_message", "sign_outgoing", "signing_now", "stamp"]
@@ -91,23 +89,12 @@ class SignedParser(mavlink.MAVLink):
         state.allow_unsigned_callback = _refuse
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
-        h = hashlib.sha256()
-        h.update(self.signing.secret_key)
-        h.update(msgbuf[:-6])
-        if h.digest()[:6] != bytes(msgbuf[-6:]):
-            self.counters.bad_signature += 1
-            self._failed = True
-            return False
-        tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
-        ts = tlow + (thigh << 32)
-        stream = (msgbuf[-13], srcSystem, srcComponent)
-        last = self.signing.stream_timestamps.get(stream)
-        if (ts <= last) if last is not None else (ts + NEW_STREAM_SLACK < signing_now()):
-            self.counters.replayed += 1
-            self._failed = True
-            return False
-        self.signing.stream_timestamps[stream] = ts
-        return True
+        verdict = signature_verdict(self.signing, msgbuf, srcSystem, srcComponent)
+        if verdict is None:
+            return True
+        setattr(self.counters, verdict, getattr(self.counters, verdict) + 1)
+        self._failed = True
+        return False
 
 
 def _refuse(parser: Any, _msgid: int) -> bool:

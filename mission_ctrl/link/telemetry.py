@@ -34,6 +34,19 @@ SEARCH_STREAMS = {
 }
 
 
+# what real PX4 streams unasked on its offboard/API link ("onboard" mode, port 14540 + i),
+# up to 100 Hz each, and the search never reads: about 430 of its 500 messages a second.
+# Turned off on the ground's own link (PX4 applies an interval to the link it was asked
+# on; ArduPilot sends none of these unasked), so that a ground in Python keeps up with a
+# team of them on a busy machine instead of dropping their acknowledgements with the rest.
+QUIET_STREAMS = (
+    mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    mavlink.MAVLINK_MSG_ID_ODOMETRY, mavlink.MAVLINK_MSG_ID_ALTITUDE,
+    mavlink.MAVLINK_MSG_ID_DISTANCE_SENSOR, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
+)
+
 # the answers that say "not this stream": the vehicle is there and keeps its own rate
 REFUSED = (mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_UNSUPPORTED,
            mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
@@ -49,6 +62,11 @@ def set_message_interval(sysid: int, msg_id: int, hz: float, **kw) -> CommandTx:
 
 def request_streams(sysid: int, streams: dict[int, float] | None = None, **kw) -> list[CommandTx]:
     return [set_message_interval(sysid, m, hz, **kw) for m, hz in (streams or STREAMS).items()]
+
+
+def quiet_streams(sysid: int, **kw) -> list[CommandTx]:
+    """Interval requests that turn off :data:`QUIET_STREAMS` on this link."""
+    return [set_message_interval(sysid, m, 0.0, **kw) for m in QUIET_STREAMS]
 
 
 def message_name(msg_id: int) -> str:

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator
 
 from coopsearch_dialect import mavlink
+from coopsearch_dialect.endpoints import frame_header, split_frames
 
 from .endpoints import Addr, Endpoint, EndpointError, parse_endpoint
 from .liveness import HEARTBEAT_TIMEOUT
@@ -68,6 +69,7 @@ class LinkCounters:
     bad_signature: int = 0  # with a key: frames not signed with the key, dropped
     replayed: int = 0  # with a key: signed frames seen before (or a minute old), dropped
     spoofed: int = 0  # without a key: frames claiming a system from another address, dropped
+    unread: int = 0  # frames of messages the ground never reads (``skip``), dropped undecoded
 
 
 def _reset(parser: Any) -> None:
@@ -112,6 +114,9 @@ class Transport:
         self.counters = LinkCounters()
         # frames of the watching ground station this side consumes itself (not passed down)
         self.down_filter: Callable[[Any], bool] | None = None
+        # message ids of vehicle frames dropped before decoding: what the ground never reads
+        # and has asked the vehicles not to send (not passed up to a watching station either)
+        self.skip: frozenset[int] = frozenset()
 
     def close(self) -> None:
         for ep in self.endpoints + ([self.forward] if self.forward else []):
@@ -160,10 +165,15 @@ class Transport:
     def _datagrams(self, ep: Endpoint, fd: int) -> Iterator[tuple[Addr, list[Any]]]:
         """(address, messages) of every datagram (or stream frame) waiting on ``fd``."""
         make = self._make_parser(ep)
+        skip = self.skip if ep is not self.forward else frozenset()
         for addr, data in ep.read(fd):
             if not data:  # a stream that ended: its partial frame goes with it
                 ep.parsers.pop(addr, None)
                 continue
+            if skip:
+                data = self._unskipped(data, ep.stream, skip)
+                if not data:
+                    continue
             try:
                 msgs = ep.parser(addr, make).parse_buffer(data) or []
             except Exception:  # a parser that chokes on garbage: drop, count, go on
@@ -177,6 +187,17 @@ class Transport:
                 self.counters.bad_data += 1
                 _reset(p)
             yield addr, msgs
+
+    def _unskipped(self, data: bytes, stream: bool, skip: frozenset[int]) -> bytes:
+        """``data`` without the frames of skipped messages (read off their headers; they
+        change nothing here: not a vehicle's liveness, not a signing stream)."""
+        buf = bytearray(data)
+        frames = [data] if stream else split_frames(buf)
+        kept = [f for f in frames if (h := frame_header(f)) is None or h[1] not in skip]
+        if len(kept) == len(frames):
+            return data
+        self.counters.unread += len(frames) - len(kept)
+        return b"".join(kept) + (b"" if stream else bytes(buf))  # a truncated tail stays, to be counted
 
     def receive(self, timeout: float) -> list[Any]:
         """Messages that arrive within ``timeout`` s (at least one wait, then all ready)."""
