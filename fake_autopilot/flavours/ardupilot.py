@@ -94,9 +94,7 @@ class ArduPilot(Flavour):
         self.flight_sw_version = _version(4, 5, 7)
         self.unarmable = {"copter": (AUTO, RTL, LAND), "plane": (RTL,)}
         self.reposition_needs_mode_flag = True
-        # real ArduCopter answers FAILED (do_user_takeoff refuses); the ground re-arms only on
-        # DENIED (control.team._arm_and_take_off), so the fake keeps DENIED: docs/conformance.md
-        self.takeoff_disarmed_result = mav.MAV_RESULT_DENIED
+        self.takeoff_disarmed_result = mav.MAV_RESULT_FAILED  # do_user_takeoff refuses
         self.rtl_land_on_ground = True
         self.interval_answers = {mav.MAVLINK_MSG_ID_HEARTBEAT: mav.MAV_RESULT_ACCEPTED}
         self.capabilities_left_out = mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST

@@ -26,6 +26,11 @@ NOT_READY = (
 )
 
 
+# a takeoff refused because the vehicle disarmed itself meanwhile: the fake and PX4 say
+# DENIED, real ArduCopter FAILED; either way the vehicle is armed again and retried
+DISARMED_TAKEOFF = (mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED)
+
+
 @dataclass
 class ControlConfig:
     """Timeouts and tolerances of the closed loop (seconds of wall time, metres)."""
@@ -184,7 +189,7 @@ def _arm_and_take_off(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
         pending = [t.sysid for t in failed]
         if not pending:
             return
-        if attempt == 2 or any(t.result != mavlink.MAV_RESULT_DENIED for t in failed):
+        if attempt == 2 or any(t.result not in DISARMED_TAKEOFF for t in failed):
             raise LinkError("takeoff failed: " + "; ".join(
                 f"vehicle {t.sysid}: {t.error}" for t in failed))
 

@@ -69,11 +69,6 @@ KNOWN: dict[str, dict[str, str]] = {
                                                      "reads MISSION_CURRENT only once the mission runs; tests "
                                                      "of the fake's mission service assert seq 1, so the change "
                                                      "is left to a change of its own.",
-        "takeoff refused: disarmed": "Real ArduCopter answers FAILED; the fake DENIED, because the ground "
-                                     "arms again only after a DENIED takeoff (control.team._arm_and_take_off: "
-                                     "ArduCopter disarms a few seconds after arming on the ground) and fails "
-                                     "on FAILED. Against real ArduCopter that retry never fires: a fix for "
-                                     "the ground, then the fake answers FAILED too.",
         "flight: landed_state on the way up": "ArduCopter says TAKEOFF until its takeoff is complete at the "
                                               "target altitude; the fake ends its takeoff 0.3 m below. Both say "
                                               "IN_AIR once it is done (the exact row below).",

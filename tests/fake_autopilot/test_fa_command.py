@@ -40,10 +40,10 @@ def test_px4_takeoff_while_disarmed_is_accepted_and_switches_to_takeoff_mode_on_
     assert not v.armed and not v.airborne
 
 
-def test_ardupilot_takeoff_while_disarmed_is_denied(ground, make_vehicle):
+def test_ardupilot_takeoff_while_disarmed_fails(ground, make_vehicle):
     v = make_vehicle(autopilot="ardupilot", arm_settle_s=0)
     assert ground.command(v.sysid, C.MAV_CMD_DO_SET_MODE, 1, 4).result == C.MAV_RESULT_ACCEPTED  # GUIDED
-    assert ground.command(v.sysid, C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == C.MAV_RESULT_DENIED
+    assert ground.command(v.sysid, C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == C.MAV_RESULT_FAILED
 
 
 def test_px4_takeoff_with_nan_params_climbs_to_mis_takeoff_alt(ground, make_vehicle, swarm):
