@@ -25,6 +25,7 @@ instances than are free at once queue instead of failing.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import signal
@@ -34,7 +35,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, ClassVar, Sequence
+from typing import IO, ClassVar, Iterator, Sequence
 
 HOME = (47.397742, 8.545594, 488.0)  # as in ArduPilot's and PX4's own examples
 LOCK_DIR = Path(tempfile.gettempdir()) / "coopsearch-sitl-locks"
@@ -330,3 +331,20 @@ def stop_all(vehicles: Sequence[SitlVehicle]) -> None:
                 pass
     for v in vehicles:
         v.stop()
+
+
+@contextlib.contextmanager
+def hold_instances(stack_name: str, instances: Sequence[int], timeout: float = 300.0) -> Iterator[None]:
+    """Hold the locks of these instance numbers (each waited for while another process
+    holds it, and its ports free) for the ``with`` block: for SITL started by other means,
+    such as a recipe on fixed instance numbers, so that nothing else of the machine that
+    claims instances here starts on them meanwhile."""
+    stack = get_stack(stack_name)
+    locks: list[IO[str]] = []
+    try:
+        for i in instances:
+            locks.append(_claim_exact(stack, i, timeout)[1])
+        yield
+    finally:
+        for lock in locks:
+            lock.close()

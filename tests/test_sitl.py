@@ -130,8 +130,8 @@ def test_the_ground_flies_three_sitl_vehicles_over_udp_and_one_killed_mid_search
     assert summary["world"]["scans"] >= 2 * steps + 2
 
 
-@pytest.mark.parametrize("stack", ["ardupilot", "px4"])
-def test_onboard_planners_fly_sitl_vehicles_one_companion_each(sitl, tmp_path, stack):
+def test_onboard_planners_fly_px4_sitl_vehicles_one_companion_each(sitl, tmp_path):
+    stack = "px4"  # ArduCopter's: the README's recipe below
     vs = sitl(stack, 3)
     out = tmp_path / "onboard"
     r = _search(out, vs, 6, "--planners", "onboard", "--set", "comm_range=6")
@@ -202,3 +202,51 @@ def test_three_arducopter_sitl_vehicles_take_a_signing_key_and_fly_the_search_si
     signed = _ground("download", "--connect", serial1, "--sysid", str(vs[0].sysid), "--signing-key", str(key),
                      "--out", str(tmp_path / "signed.plan"))
     assert signed.returncode == 0 and (tmp_path / "signed.plan").exists(), signed.stdout + signed.stderr
+
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def _end_session(proc: subprocess.Popen) -> None:
+    """SIGTERM to every process of ``proc``'s session, then SIGKILL to what is left."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                return
+            time.sleep(0.1)
+    proc.wait(10)
+
+
+def _readme_line(start: str) -> str:
+    (line,) = [ln for ln in README.read_text().splitlines() if ln.startswith(start)]
+    return line
+
+
+@pytest.mark.parametrize("stack, start, out, planners", [
+    ("ardupilot", "for i in 0 1 2; do mkdir -p sitl-", "sitl", "onboard"),
+    ("px4", "for i in 0 1 2; do mkdir -p px4-", "px4", "ground")], ids=["ardupilot", "px4"])
+def test_the_readme_sitl_recipe_runs_as_written(tmp_path, stack, start, out, planners):
+    """The README's line, unchanged, on the instances it names (0-2, held meanwhile so
+    that no other test starts SITL on them): three vehicles, ten steps, all home."""
+    from fake_autopilot.sitl import hold_instances
+
+    _need(stack)
+    line = _readme_line(start)
+    with hold_instances(stack, [0, 1, 2]):
+        run = subprocess.Popen(["bash", "-c", line], cwd=tmp_path, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            stdout, stderr = run.communicate(timeout=RUN_TIMEOUT)
+        finally:
+            _end_session(run)  # whatever of the line is still running, SITL included
+    assert run.returncode == 0, line + "\n" + stdout[-2000:] + stderr[-2000:]
+    summary = _check_complete(tmp_path / out, 10, alive=3)
+    assert summary["error"] is None
+    assert summary.get("planners", "ground") == planners
