@@ -144,7 +144,8 @@ def _summary_extra(source, link: GroundLink, ctl: SearchController, opts: LoopOp
         "effective_speedup": world["effective_speedup"],
         "link": {"received": c.received, "bad_data": c.bad_data,
                  "unknown_system": c.unknown_system, "sent": c.sent, "unsigned": c.unsigned,
-                 "bad_signature": c.bad_signature, "replayed": c.replayed, "spoofed": c.spoofed},
+                 "bad_signature": c.bad_signature, "replayed": c.replayed, "spoofed": c.spoofed,
+                 "unread": c.unread, "unknown_message": c.unknown_message},
         "faults": {"loss": opts.loss, "latency_ms": opts.latency_ms},
         "world": world["world"],
     }

@@ -70,6 +70,7 @@ class LinkCounters:
     replayed: int = 0  # with a key: signed frames seen before (or a minute old), dropped
     spoofed: int = 0  # without a key: frames claiming a system from another address, dropped
     unread: int = 0  # frames of messages the ground never reads (``skip``), dropped undecoded
+    unknown_message: int = 0  # frames of messages outside the dialect (PX4 sends some), not read
 
 
 def _reset(parser: Any) -> None:
@@ -221,6 +222,12 @@ class Transport:
             if self.down_filter is None or not self.down_filter(m):
                 self.counters.forwarded_down += 1
                 self._forward_down(m)
+            return False
+        if isinstance(m, mavlink.MAVLink_unknown):
+            # a message the dialect lacks (real PX4 sends development.xml ones: EVENT,
+            # CURRENT_MODE...): pymavlink gives it no header, so it speaks for no system
+            self.counters.unknown_message += 1
+            self._forward_up(m)
             return False
         if not self._route_holds(m.get_srcSystem(), ep, addr, now):
             self.counters.spoofed += 1
