@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, ClassVar, Iterator, Sequence
 
+from .testing import free_udp_port
+
 HOME = (47.397742, 8.545594, 488.0)  # as in ArduPilot's and PX4's own examples
 LOCK_DIR = Path(tempfile.gettempdir()) / "coopsearch-sitl-locks"
 
@@ -99,14 +101,6 @@ def get_stack(name: str) -> SitlStack:
         return STACKS[name]
     except KeyError:
         raise SitlError(f"unknown SITL stack {name!r} (known: {', '.join(STACKS)})") from None
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 @register_stack
@@ -190,36 +184,34 @@ def _try_claim(stack: SitlStack, i: int) -> IO[str] | None:
     return None
 
 
+def _first_free(stack: SitlStack, candidates: Sequence[int], timeout: float,
+                what: str) -> tuple[int, IO[str]]:
+    """The first of ``candidates`` that is free, with its held lock file, waiting up to
+    ``timeout`` s while others hold them all."""
+    deadline = time.monotonic() + timeout
+    while True:
+        for i in candidates:
+            lock = _try_claim(stack, i)
+            if lock is not None:
+                return i, lock
+        if time.monotonic() > deadline:
+            raise SitlError(f"{stack.name} SITL: {what} free within {timeout:g} s (held, or "
+                            "its ports in use)")
+        time.sleep(0.5)
+
+
 def _claim_exact(stack: SitlStack, i: int, timeout: float) -> tuple[int, IO[str]]:
-    """Instance ``i`` itself and its held lock file, waiting up to ``timeout`` s while another
-    process holds it (a PX4 instance's number fixes its system id)."""
+    """Instance ``i`` itself (a PX4 instance's number fixes its system id)."""
     if i not in stack.instances:
         raise SitlError(f"{stack.name} SITL: no instance {i} (it has "
                         f"{stack.instances.start}-{stack.instances.stop - 1})")
-    deadline = time.monotonic() + timeout
-    while True:
-        lock = _try_claim(stack, i)
-        if lock is not None:
-            return i, lock
-        if time.monotonic() > deadline:
-            raise SitlError(f"{stack.name} SITL: instance {i} not free within {timeout:g} s "
-                            f"(held or its ports in use)")
-        time.sleep(0.5)
+    return _first_free(stack, [i], timeout, f"instance {i} not")
 
 
 def _claim(stack: SitlStack, taken: set[int], timeout: float) -> tuple[int, IO[str]]:
-    """The first free instance number and its held lock file, waiting up to ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    while True:
-        for i in stack.instances:
-            if i not in taken:
-                lock = _try_claim(stack, i)
-                if lock is not None:
-                    return i, lock
-        if time.monotonic() > deadline:
-            raise SitlError(f"{stack.name} SITL: no free instance within {timeout:g} s (all of "
-                            f"{stack.instances.start}-{stack.instances.stop - 1} held or their ports in use)")
-        time.sleep(0.5)
+    """The first free instance number not in ``taken``."""
+    return _first_free(stack, [i for i in stack.instances if i not in taken], timeout,
+                       f"no instance of {stack.instances.start}-{stack.instances.stop - 1}")
 
 
 @dataclass
