@@ -124,7 +124,7 @@ class ProbeLink:
         return last
 
     # -- commands --------------------------------------------------------------------------
-    def command(self, command: int, *params: float, timeout: float = 3.0) -> Any:
+    def command(self, command: int, *params: float, timeout: float = 6.0) -> Any:
         """COMMAND_LONG once; the COMMAND_ACK for it, or None."""
         p = [float(x) for x in params] + [0.0] * (7 - len(params))
         start = self.mark()

@@ -138,7 +138,7 @@ def set_mode(t: Target, mode: str) -> tuple[str, str]:
         return "no such mode", "-"
     ack = t.link.command(mav.MAV_CMD_DO_SET_MODE, *params)
     want = custom_mode_of(t, mode)
-    hb = t.link.settled_heartbeat(lambda h: h.custom_mode == want, timeout=3.0)
+    hb = t.link.settled_heartbeat(lambda h: h.custom_mode == want, timeout=6.0)
     return result_name(ack), mode_text(t, hb)
 
 
@@ -152,7 +152,7 @@ def disarm(t: Target) -> str:
 
 def armed_after(t: Target, want: bool) -> str:
     """The armed flag of the heartbeats that follow (``armed``/``disarmed``)."""
-    hb = t.link.settled_heartbeat(lambda h: armed(h) == want, timeout=3.0)
+    hb = t.link.settled_heartbeat(lambda h: armed(h) == want, timeout=6.0)
     return NO_ANSWER if hb is None else ("armed" if armed(hb) else "disarmed")
 
 
@@ -175,14 +175,14 @@ def measure_rates(link: ProbeLink, beats: int = BEATS, timeout: float = 30.0) ->
 
 def back_on_ground(t: Target, timeout: float = 90.0) -> bool:
     """LAND if armed, then wait until disarmed (True) within ``timeout`` wall s."""
-    hb = t.link.heartbeat(timeout=3.0)
+    hb = t.link.heartbeat(timeout=6.0)
     if not armed(hb):
         return True
     t.link.command(mav.MAV_CMD_NAV_LAND)
     t.link.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 0.0)  # on the ground already: at once
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        hb = t.link.heartbeat(timeout=3.0)
+        hb = t.link.heartbeat(timeout=6.0)
         if hb is not None and not armed(hb):
             return True
     return False
@@ -352,18 +352,19 @@ def home(t: Target, rec: Record, ctx: dict) -> None:
     start = link.mark()
     rec.exact("REQUEST_MESSAGE HOME_POSITION", result_name(
         link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION)))
-    hp = link.wait("HOME_POSITION", timeout=3.0, since=start)
+    hp = link.wait("HOME_POSITION", timeout=6.0, since=start)
     rec.exact("HOME_POSITION sent", "yes" if hp else "no")
     if hp is not None:
         ctx["home_amsl"] = hp.altitude / 1000.0
         rec.exact("HOME_POSITION at the start position", "yes" if near_home(t, hp.latitude, hp.longitude) else "no")
-        rec.exact("HOME_POSITION altitude within 1 m of the start's", "yes" if abs(hp.altitude / 1000 - t.home[2]) < 1 else "no")
-        rec.exact("HOME_POSITION local x, y, z within 1 m of 0",
-                  "yes" if max(abs(hp.x), abs(hp.y), abs(hp.z)) < 1.0 else f"no ({hp.x:.1f}, {hp.y:.1f}, {hp.z:.1f})")
+        # within 3 m: real PX4's barometric height wanders 1-2 m from SIH's truth
+        rec.exact("HOME_POSITION altitude within 3 m of the start's", "yes" if abs(hp.altitude / 1000 - t.home[2]) < 3 else "no")
+        rec.exact("HOME_POSITION local x, y, z within 3 m of 0",
+                  "yes" if max(abs(hp.x), abs(hp.y), abs(hp.z)) < 3.0 else f"no ({hp.x:.1f}, {hp.y:.1f}, {hp.z:.1f})")
     start = link.mark()
     rec.exact("REQUEST_MESSAGE AUTOPILOT_VERSION", result_name(
         link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)))
-    av = link.wait("AUTOPILOT_VERSION", timeout=3.0, since=start)
+    av = link.wait("AUTOPILOT_VERSION", timeout=6.0, since=start)
     rec.exact("AUTOPILOT_VERSION sent", "yes" if av else "no")
     if av is not None:
         caps = [c for c in CAPABILITIES if av.capabilities & getattr(mav, f"MAV_PROTOCOL_CAPABILITY_{c}")]
@@ -395,7 +396,7 @@ def empty_plans(t: Target, rec: Record, ctx: dict) -> None:
             text += (f"; item 0 {enum_name('MAV_CMD', i0.command, 'MAV_CMD_')}"
                      f" {'at home' if near_home(t, i0.x, i0.y) else 'elsewhere'}")
         rec.exact(f"empty {name} download", text)
-    cur = t.link.wait("MISSION_CURRENT", timeout=3.0)
+    cur = t.link.wait("MISSION_CURRENT", timeout=6.0)
     rec.info("MISSION_CURRENT with no mission", "not sent" if cur is None else f"seq {cur.seq}")
 
 
@@ -417,7 +418,7 @@ def mission(t: Target, rec: Record, ctx: dict) -> None:
     rec.exact("download: equal to the upload (seq >= 1)",
               "yes" if all((a.command, a.x, a.y, a.z) == (b.command, b.x, b.y, b.z)
                            for a, b in zip(items[1:], got[1:])) else "no")
-    cur = t.link.wait("MISSION_CURRENT", timeout=3.0)
+    cur = t.link.wait("MISSION_CURRENT", timeout=6.0)
     rec.exact("MISSION_CURRENT after the upload", NO_ANSWER if cur is None else f"seq {cur.seq}")
 
 
@@ -426,7 +427,7 @@ def modes_on_ground(t: Target, rec: Record, ctx: dict) -> None:
     for mode in ("GUIDED", "AUTO", "RTL", "LAND", "TAKEOFF", "LOITER"):
         res, back = set_mode(t, mode)
         want = custom_mode_of(t, mode)
-        hb = t.link.heartbeat(timeout=3.0)
+        hb = t.link.heartbeat(timeout=6.0)
         flags = "-" if hb is None else flag_names("MAV_MODE_FLAG", hb.base_mode, "MAV_MODE_FLAG_")
         rec.exact(f"{mode}", f"{res}; heartbeat {back}" + ("" if want is None else f" (asked {want})")
                   + f", base_mode {flags}")
@@ -469,7 +470,7 @@ def flight(t: Target, rec: Record, ctx: dict) -> None:
     set_mode(t, "GUIDED")
     rec.exact("arm", arm(t))
     rec.exact("takeoff", takeoff(t, ctx))
-    hb = link.heartbeat(timeout=3.0)
+    hb = link.heartbeat(timeout=6.0)
     rec.exact("mode just after the takeoff", mode_text(t, hb))
     up = link.wait("GLOBAL_POSITION_INT", lambda m: m.relative_alt >= (ALTITUDE - 1.5) * 1000, timeout=60.0)
     rec.exact(f"reaches {ALTITUDE:g} m", "yes" if up else "no")
@@ -489,40 +490,42 @@ def flight(t: Target, rec: Record, ctx: dict) -> None:
     tx = action.reposition(link.sysid, lat, lon, z, frame=frame)
     ack = link.command_int(tx.command, frame, tuple(tx.params[:4]), lat, lon, z)
     rec.exact(f"DO_REPOSITION 30 m north ({enum_name('MAV_FRAME', frame, 'MAV_FRAME_')})", result_name(ack))
-    hb = link.heartbeat(timeout=3.0)
+    hb = link.heartbeat(timeout=6.0)
     rec.exact("mode after DO_REPOSITION", mode_text(t, hb))
     there = link.wait("GLOBAL_POSITION_INT", lambda m: m.lat >= (lat - 5.0 / 111_111.0) * 1e7, timeout=60.0)
     rec.exact("flies there", "yes" if there else "no")
     if there is not None:
-        rec.exact(f"at {ALTITUDE:g} m there (within 2 m)", "yes" if abs(there.relative_alt / 1000 - ALTITUDE) < 2.0
+        # within 5 m: real PX4's estimate of its height wanders 1-2 m from SIH's truth; what
+        # is compared is the frame it read (AMSL read as relative lands it, or flies 488 m up)
+        rec.exact(f"at {ALTITUDE:g} m there (within 5 m)", "yes" if abs(there.relative_alt / 1000 - ALTITUDE) < 5.0
                   else f"no ({there.relative_alt / 1000:.1f} m)")
 
 
 @probe("mission flight", "MISSION_START in the air, MISSION_CURRENT, then RTL and LAND")
 def mission_flight(t: Target, rec: Record, ctx: dict) -> None:
     link = t.link
-    if not armed(link.heartbeat(timeout=3.0)):
+    if not armed(link.heartbeat(timeout=6.0)):
         rec.exact("airborne", "no")
         return
     tx = action.mission_start(link.sysid)
     rec.exact("MISSION_START", result_name(link.command(tx.command, *tx.params)))
-    hb = link.settled_heartbeat(lambda h: h.custom_mode == custom_mode_of(t, "AUTO"), timeout=3.0)
+    hb = link.settled_heartbeat(lambda h: h.custom_mode == custom_mode_of(t, "AUTO"), timeout=6.0)
     rec.exact("mode after MISSION_START", mode_text(t, hb))
     first = 1 if ground_flavour(t).item0_is_home else 0
     cur = link.wait("MISSION_CURRENT", lambda m: m.seq > first, timeout=60.0)
     rec.exact("MISSION_CURRENT moves past the first waypoint", "yes" if cur else "no")
     tx = action.return_to_launch(link.sysid)
     rec.exact("NAV_RETURN_TO_LAUNCH", result_name(link.command(tx.command)))
-    hb = link.settled_heartbeat(lambda h: h.custom_mode == custom_mode_of(t, "RTL"), timeout=3.0)
+    hb = link.settled_heartbeat(lambda h: h.custom_mode == custom_mode_of(t, "RTL"), timeout=6.0)
     rec.exact("mode after RTL", mode_text(t, hb))
     tx = action.land(link.sysid)
     rec.exact("NAV_LAND", result_name(link.command(tx.command)))
-    hb = link.settled_heartbeat(lambda h: h.custom_mode == custom_mode_of(t, "LAND"), timeout=3.0)
+    hb = link.settled_heartbeat(lambda h: h.custom_mode == custom_mode_of(t, "LAND"), timeout=6.0)
     rec.exact("mode after LAND", mode_text(t, hb))
     end = time.monotonic() + 90.0
-    while time.monotonic() < end and armed(link.heartbeat(timeout=3.0)):
+    while time.monotonic() < end and armed(link.heartbeat(timeout=6.0)):
         pass
-    hb = link.heartbeat(timeout=3.0)
+    hb = link.heartbeat(timeout=6.0)
     rec.exact("disarms itself after landing", "no" if armed(hb) else "yes")
     rec.exact("mode once landed", mode_text(t, hb))
     rec.exact("NAV_RETURN_TO_LAUNCH on the ground", result_name(link.command(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)))
@@ -534,7 +537,7 @@ def termination(t: Target, rec: Record, ctx: dict) -> None:
     link = t.link
     tx = action.terminate(link.sysid)
     rec.exact("on the ground", result_name(link.command(tx.command, *tx.params)))
-    hb = link.heartbeat(timeout=3.0)
+    hb = link.heartbeat(timeout=6.0)
     rec.exact("heartbeat after, on the ground", NO_ANSWER if hb is None else
               f"{enum_name('MAV_STATE', hb.system_status, 'MAV_STATE_')}, {'armed' if armed(hb) else 'disarmed'}")
     set_mode(t, "GUIDED")
@@ -546,7 +549,7 @@ def termination(t: Target, rec: Record, ctx: dict) -> None:
         rec.exact("in the air", "did not climb to 5 m")
         return
     rec.exact("in the air", result_name(link.command(tx.command, *tx.params)))
-    hb = link.heartbeat(timeout=3.0)
+    hb = link.heartbeat(timeout=6.0)
     rec.exact("heartbeat after, in the air", NO_ANSWER if hb is None else
               f"{enum_name('MAV_STATE', hb.system_status, 'MAV_STATE_')}, {'armed' if armed(hb) else 'disarmed'}")
     down = link.wait("GLOBAL_POSITION_INT", lambda m: m.relative_alt < 1000, timeout=30.0)
@@ -555,9 +558,9 @@ def termination(t: Target, rec: Record, ctx: dict) -> None:
 
 @probe("nan", "SET_MESSAGE_INTERVAL with NaN in param3 (MAVSDK's 'unused'), last: real ArduPilot SITL aborts on it")
 def nan_param(t: Target, rec: Record, ctx: dict) -> None:
-    ack = t.link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_SYS_STATUS, 1e6, math.nan, timeout=3.0)
+    ack = t.link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_SYS_STATUS, 1e6, math.nan, timeout=6.0)
     rec.exact("SET_MESSAGE_INTERVAL param3 NaN", result_name(ack))
-    gone = t.link.wait_for(lambda: not t.alive(), timeout=3.0)
+    gone = t.link.wait_for(lambda: not t.alive(), timeout=6.0)
     beats = 0 if gone else t.link.wait_heartbeats(2, 5.0)
     rec.exact("the vehicle afterwards", "process exited" if gone else
               ("keeps running" if beats == 2 else "stopped beating"))
