@@ -32,8 +32,8 @@ from .services.ftp import FtpService
 from .services.heartbeat import HeartbeatService
 from .services.mission import MissionService
 from .services.param import ParamService
-from .services.signing import SigningService
 from .services.sensor import SensorComponent
+from .services.signing import SigningService
 from .services.telemetry import TelemetryService
 
 log = logging.getLogger(__name__)
