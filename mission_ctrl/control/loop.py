@@ -131,8 +131,7 @@ class SearchController:
         txs = [tx for s in self.sysids for tx in telemetry.request_streams(
             s, rates, timeout=self.cfg.command_timeout, retries=self.cfg.command_retries)]
         self.link.run(txs, 20.0)
-        for sysid, refused in telemetry.refusals(txs).items():
-            self.link.vehicles[sysid].refused_streams.update(refused)
+        telemetry.record_refusals(self.link, txs)
 
     # -- the loop --------------------------------------------------------------------------
     def run(self, on_step: OnStep | None = None) -> None:

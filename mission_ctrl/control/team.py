@@ -106,12 +106,9 @@ def request_telemetry(link: GroundLink, sysids: Sequence[int], rates: dict[int, 
     vehicle's state and said once, an unanswered request fails (LinkError)."""
     txs = [tx for s in sysids for tx in telemetry.request_streams(s, rates, **kw)]
     _run_all(link, txs, 20.0, "requesting telemetry")
-    for sysid, refused in telemetry.refusals(txs).items():
-        new = {m: r for m, r in refused.items() if m not in link.vehicles[sysid].refused_streams}
-        link.vehicles[sysid].refused_streams.update(refused)
-        if new:
-            say(f"vehicle {sysid} keeps its own rate of " + ", ".join(
-                f"{m} ({result_name(r)})" for m, r in new.items()))
+    for sysid, new in telemetry.record_refusals(link, txs).items():
+        say(f"vehicle {sysid} keeps its own rate of " + ", ".join(
+            f"{m} ({result_name(r)})" for m, r in new.items()))
 
 
 def prepare_team(

@@ -10,9 +10,14 @@ home) it waits for afterwards, whatever rate brings it.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from coopsearch_dialect import mavlink
 
 from .command import CommandTx
+
+if TYPE_CHECKING:
+    from .ground import GroundLink
 
 # message id -> rate in Hz
 STREAMS = {
@@ -82,3 +87,16 @@ def refusals(txs: list[CommandTx]) -> dict[int, dict[str, int]]:
                 and not tx.error:
             out.setdefault(tx.sysid, {})[message_name(int(tx.params[0]))] = int(tx.result)
     return out
+
+
+def record_refusals(link: GroundLink, txs: list[CommandTx]) -> dict[int, dict[str, int]]:
+    """Note on each vehicle's state the streams it refused (:func:`refusals`); what it had
+    not refused before, per vehicle, to be said once."""
+    new: dict[int, dict[str, int]] = {}
+    for sysid, refused in refusals(txs).items():
+        known = link.vehicles[sysid].refused_streams
+        fresh = {m: r for m, r in refused.items() if m not in known}
+        known.update(refused)
+        if fresh:
+            new[sysid] = fresh
+    return new
