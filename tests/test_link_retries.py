@@ -294,3 +294,41 @@ def test_a_request_past_the_end_names_the_last_item_when_everything_was_sent():
         tx.handle(_request(5), 1.0)
         assert tx.error == ("mission upload: the vehicle requested item 5, but the mission has 3 "
                             f"items (items 0..2; expected item {due})")
+
+
+def test_a_setup_request_waits_through_a_silence_past_the_heartbeat_timeout_and_succeeds_when_answered():
+    """A vehicle silent for 4 s while the setup asks for its streams (a PX4 still starting
+    up, a starved SITL) is asked again, not given up on at the heartbeat timeout."""
+    from mission_ctrl.control.team import ControlConfig, request_telemetry, setup_command_kw
+
+    clock = FakeClock(100.0)
+    interval = M.MAV_CMD_SET_MESSAGE_INTERVAL
+    with fake_link(clock=clock) as (link, fake):
+        hear(link, fake, heartbeat(1))
+        receive, silent_until = fake.receive, clock() + 4.0
+        lost = []
+
+        def answering_after_the_silence(timeout):
+            lost.append(link.vehicles[1].loss is not None)
+            if clock() > silent_until:  # back: heard, and every ask so far acked
+                fake.inbox += [heartbeat(1), command_ack(1, interval)]
+            return receive(timeout)
+
+        fake.receive = answering_after_the_silence
+        request_telemetry(link, [1], {M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0},
+                          setup_command_kw(ControlConfig()))
+        assert any(lost) and link.vehicles[1].loss is None  # lost for its silence, then back
+        assert len(fake.sent_of("COMMAND_LONG", 1)) > 10  # asked again all along the silence
+
+
+def test_a_setup_request_to_a_vehicle_that_stays_silent_fails_naming_the_silence():
+    from mission_ctrl.control.team import ControlConfig, request_telemetry, setup_command_kw
+    from mission_ctrl.link import LinkError
+
+    with fake_link(clock=FakeClock(100.0)) as (link, fake):
+        hear(link, fake, heartbeat(1))
+        with pytest.raises(LinkError, match=r"requesting telemetry failed: vehicle 1: "
+                           r"MAV_CMD_SET_MESSAGE_INTERVAL: no COMMAND_ACK after 41 tries, "
+                           r"vehicle silent for 3 s"):
+            request_telemetry(link, [1], {M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0},
+                              setup_command_kw(ControlConfig()))

@@ -224,6 +224,17 @@ def _end_session(proc: subprocess.Popen) -> None:
     proc.wait(10)
 
 
+def _logs(where: Path, out: str) -> str:
+    """The end of each SITL log the README line wrote, and the run's own summary error."""
+    text = ""
+    for log in sorted(where.glob("*/*.log")):
+        text += f"\n--- {log.relative_to(where)}:\n" + log.read_text(errors="replace")[-600:]
+    summary = where / out / "summary.json"
+    if summary.exists():
+        text += "\nsummary error: " + str(json.loads(summary.read_text()).get("error"))
+    return text
+
+
 def _readme_line(start: str) -> str:
     (line,) = [ln for ln in README.read_text().splitlines() if ln.startswith(start)]
     return line
@@ -246,7 +257,12 @@ def test_the_readme_sitl_recipe_runs_as_written(tmp_path, stack, start, out, pla
             stdout, stderr = run.communicate(timeout=RUN_TIMEOUT)
         finally:
             _end_session(run)  # whatever of the line is still running, SITL included
-    assert run.returncode == 0, line + "\n" + stdout[-2000:] + stderr[-2000:]
-    summary = _check_complete(tmp_path / out, 10, alive=3)
+    # the line's status is its last command's (the kill): the run's own output says how it went
+    said = line + "\n" + stdout[-2000:] + stderr[-2000:] + _logs(tmp_path, out)
+    assert run.returncode == 0, said
+    try:
+        summary = _check_complete(tmp_path / out, 10, alive=3)
+    except (AssertionError, FileNotFoundError, IndexError) as e:
+        raise AssertionError(f"{e}\n{said}") from e
     assert summary["error"] is None
     assert summary.get("planners", "ground") == planners

@@ -57,9 +57,10 @@ class ArmTx(CommandTx):
     """Arm, retrying while the vehicle says it is not ready (estimator settling etc.)."""
 
     def __init__(self, sysid: int, timeout: float, retry: float, ack_timeout: float = 0.3) -> None:
-        # unanswered tries are repeated until the deadline, like refusals
+        # unanswered tries are repeated until the deadline, like refusals, through a
+        # silence too (a vehicle still starting up, a busy machine): the deadline bounds it
         super().__init__(sysid, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0],
-                         timeout=ack_timeout, retries=10**6)
+                         timeout=ack_timeout, retries=10**6, through_silence=True)
         self.until, self.retry_period, self.wait_until = timeout, retry, None
 
     def start(self, now: float) -> None:
@@ -100,6 +101,13 @@ def _run_all(link: GroundLink, txs: Sequence[CommandTx], timeout: float, what: s
         raise LinkError(f"{what} failed: " + "; ".join(bad))
 
 
+def setup_command_kw(cfg: ControlConfig) -> dict:
+    """How the setup's commands are sent: a vehicle that falls silent for a while in its
+    setup (a PX4 still starting its modules, a SITL starved on a busy machine) is asked
+    again until the retries run out, not dropped at the heartbeat timeout."""
+    return {"timeout": cfg.command_timeout, "retries": cfg.command_retries, "through_silence": True}
+
+
 def request_telemetry(link: GroundLink, sysids: Sequence[int], rates: dict[int, float], kw: dict,
                       say: Callable[[str], None] = lambda s: None) -> None:
     """Ask every vehicle for the streams at ``rates``; a refused stream is recorded on the
@@ -123,7 +131,7 @@ def prepare_team(
     link.wait_heartbeats(cfg.heartbeat_wait)
     link.wait_booted(cfg.heartbeat_wait + 15.0)
     say(f"{len(sysids)} vehicles answering")
-    kw = {"timeout": cfg.command_timeout, "retries": cfg.command_retries}
+    kw = setup_command_kw(cfg)
     loud = [s for s in sysids if _flavour(link, s).streams_unasked]
     if cfg.quiet_streams and loud:  # first: a PX4's unasked flood is what drowns the answers
         link.run([tx for s in loud for tx in telemetry.quiet_streams(
@@ -208,8 +216,7 @@ def goto_cells(link: GroundLink, sysids: Sequence[int], geo: GeoGrid,
     for s, (x, y) in zip(sysids, cells):
         lat, lon = geo.cell_center(x, y)
         txs.append(link.start(action.goto(link.vehicles[s], float(lat), float(lon), geo.altitude,
-                                          timeout=cfg.command_timeout,
-                                          retries=cfg.command_retries)))
+                                          **setup_command_kw(cfg))))
     link.run(txs, 20.0)
     return txs
 

@@ -110,6 +110,8 @@ class CommandTx(Transaction):
         if now < self.deadline:
             return
         if self.attempts > self.retries:
-            self.fail(f"{command_name(self.command)}: no COMMAND_ACK after {self.attempts} tries")
+            lost = f", vehicle {v.lost}" if v is not None and v.loss is not None else ""
+            self.fail(f"{command_name(self.command)}: no COMMAND_ACK after {self.attempts} tries"
+                      + lost)
         else:
             self._send(now)
