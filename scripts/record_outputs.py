@@ -26,7 +26,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-SMALL = ["--set", "Lx=12", "--set", "Ly=12", "--set", "N=3", "--set", "M=4", "--set", "K=2"]
+SMALL = ["--set", "Lx=12", "--set", "Ly=12", "--set", "N=3", "--set", "M=4", "--set", "targets=6"]
 CASES: dict[str, list[str]] = {
     "run-direct": ["run", *SMALL, "--seed", "3", "--steps", "25"],
     "run-direct-coordinated": ["run", *SMALL, "--strategy", "coordinated", "--seed", "4",
@@ -56,6 +56,10 @@ def _digest(path: Path) -> str:
     data = path.read_bytes()
     if path.suffix == ".gz":  # the gzip header holds a time: its content is what counts
         data = gzip.decompress(data)
+    if path.name.endswith(".jsonl.gz"):  # a replay: its link counters measure the machine
+        lines = [json.loads(ln) for ln in data.splitlines() if ln.strip()]
+        data = "\n".join(json.dumps({k: v for k, v in d.items() if k != "l"}, sort_keys=True)
+                         if isinstance(d, dict) else json.dumps(d) for d in lines).encode()
     return hashlib.sha256(data).hexdigest()
 
 
