@@ -23,8 +23,8 @@ import time
 from pathlib import Path
 
 from sim_bridge.scenario import apply_sets, preset
-from sim_bridge.closed_loop import LoopOptions, run_mavlink
-from sim_bridge.single_run import run_direct
+from sim_bridge.runs import LoopOptions, run_mavlink
+from sim_bridge.runs import run_direct
 
 SPEEDUPS = (10, 25, 50, 100, 200, 400, 800)
 

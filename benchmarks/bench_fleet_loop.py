@@ -39,8 +39,8 @@ from pathlib import Path
 from sim_bridge.scenario import apply_sets, preset
 from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.reach import reach_for
-from sim_bridge.closed_loop import LoopOptions, run_mavlink
-from sim_bridge.single_run import run_direct
+from sim_bridge.runs import LoopOptions, run_mavlink
+from sim_bridge.runs import run_direct
 
 GROUPS = ("planner", "MAVLink encode/parse", "sockets/select waiting",
           "fake autopilot simulation", "other")

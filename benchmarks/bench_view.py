@@ -34,7 +34,7 @@ from pathlib import Path
 import one_core  # noqa: E402  (before numpy: one thread)
 
 from sim_bridge import api  # noqa: E402
-from sim_bridge.single_run import run_direct  # noqa: E402
+from sim_bridge.runs import run_direct  # noqa: E402
 from sim_bridge.view.record import FILE  # noqa: E402
 from sim_bridge.view.server import DEFAULT_FPS, ViewServer  # noqa: E402
 

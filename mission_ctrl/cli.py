@@ -12,12 +12,12 @@ with one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
-from .config import ConfigError
+from . import config as rules
+from .config import ConfigError, ValueRule
 from .link.base import LinkError
 from .link.flavours import FlavourError
 from .link.transport import EndpointError
@@ -37,44 +37,25 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{prog}: error: {message}\n")
 
 
+def _argparse_type(parse: Callable[[str], Any]) -> Callable[[str], Any]:
+    """A :mod:`.config` rule as an argparse type (its message, argparse's exception)."""
+    def typed(text: str) -> Any:
+        try:
+            return parse(text)
+        except ValueRule as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    return typed
+
+
 def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
            hi_open: bool = False, why: str = "") -> Callable[[str], float]:
-    """An argparse type: a finite number in the interval [lo, hi] (open ends if asked)."""
-    lo_s = "" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
-    hi_s = "" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
-    rule = f"must be in {lo_s}, {hi_s}" if lo is not None and hi is not None else (
-        f"must be {'>' if lo_open else '>='} {lo:g}" if lo is not None else
-        f"must be {'<' if hi_open else '<='} {hi:g}")
-    rule += f" ({why})" if why else ""
-
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        ok = math.isfinite(v)
-        if ok and lo is not None:
-            ok = v > lo if lo_open else v >= lo
-        if ok and hi is not None:
-            ok = v < hi if hi_open else v <= hi
-        if not ok:
-            raise argparse.ArgumentTypeError(f"{text}: {rule}")
-        return v
-    return parse
+    """An argparse type: a finite number in the interval [lo, hi] (:func:`.config.number`)."""
+    return _argparse_type(rules.number(lo, hi, lo_open=lo_open, hi_open=hi_open, why=why))
 
 
 def integer(lo: int, hi: int, why: str = "") -> Callable[[str], int]:
-    """An argparse type: an integer in lo..hi."""
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"{text}: must be in {lo}..{hi}"
-                                             + (f" ({why})" if why else ""))
-        return v
-    return parse
+    """An argparse type: an integer in lo..hi (:func:`.config.integer`)."""
+    return _argparse_type(rules.integer(lo, hi, why))
 
 
 probability = number(0.0, 1.0, hi_open=True)

@@ -13,7 +13,7 @@ import difflib
 import math
 import sys
 from dataclasses import fields
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -86,3 +86,53 @@ def check_probabilities(part: Any, keys: Iterable[str]) -> None:
     for key in keys:
         if not 0.0 <= getattr(part, key) <= 1.0:
             raise rule_broken(part, key, "a probability must be in [0, 1]")
+
+
+class ValueRule(ValueError):
+    """A value outside its rule; the message is the value and the rule (no key: the caller
+    names the option or key it came from)."""
+
+
+def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+           hi_open: bool = False, why: str = "") -> Callable[[Any], float]:
+    """A finite number in the interval [lo, hi] (open ends if asked), read from text or a
+    number; a value outside raises :class:`ValueRule` naming the rule. The CLI's option
+    types and the Python API's checks use the same rules."""
+    lo_s = "" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
+    hi_s = "" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
+    rule = f"must be in {lo_s}, {hi_s}" if lo is not None and hi is not None else (
+        f"must be {'>' if lo_open else '>='} {lo:g}" if lo is not None else
+        f"must be {'<' if hi_open else '<='} {hi:g}")
+    rule += f" ({why})" if why else ""
+
+    def parse(text: Any) -> float:
+        try:
+            v = float(text)
+        except (TypeError, ValueError):
+            raise ValueRule(f"not a number: {text!r}") from None
+        ok = math.isfinite(v)
+        if ok and lo is not None:
+            ok = v > lo if lo_open else v >= lo
+        if ok and hi is not None:
+            ok = v < hi if hi_open else v <= hi
+        if not ok:
+            raise ValueRule(f"{text}: {rule}")
+        return v
+    return parse
+
+
+def integer(lo: int, hi: int, why: str = "") -> Callable[[Any], int]:
+    """An integer in lo..hi, read from text or an int (:class:`ValueRule` if not)."""
+    def parse(text: Any) -> int:
+        try:
+            v = int(text)
+        except (TypeError, ValueError):
+            raise ValueRule(f"not an integer: {text!r}") from None
+        if not lo <= v <= hi:
+            raise ValueRule(f"{text}: must be in {lo}..{hi}" + (f" ({why})" if why else ""))
+        return v
+    return parse
+
+
+probability = number(0.0, 1.0, hi_open=True)
+

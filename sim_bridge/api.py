@@ -110,7 +110,7 @@ def experiment(scenario: ScenarioLike = None, *, strategies: Sequence[str] | str
     if folder is None:
         results = ex.run_experiment(s, None, on_step=on_step)
     else:
-        from .single_run import guarded
+        from .runs.record import guarded
 
         results = guarded(folder, lambda: ex.run_experiment(s, folder, on_step=on_step))
     return ExperimentResult(s, results, time.perf_counter() - t0, folder)
@@ -125,8 +125,7 @@ def _loop_options(transport: str, options: Any, loop: dict[str, Any]) -> Any:
             raise ScenarioError(f"{', '.join(loop) or 'options'}: only with transport='mavlink' "
                                 "(the direct transport has no link or clock to act on)")
         return None
-    from .cli_mavlink import check_loop_options
-    from .closed_loop import LoopOptions
+    from .runs.options import LoopOptions
 
     if options is not None and loop:
         raise ScenarioError(f"{', '.join(loop)}: give them in options, or options=None")
@@ -137,8 +136,7 @@ def _loop_options(transport: str, options: Any, loop: dict[str, Any]) -> Any:
             raise ScenarioError(f"{', '.join(unknown)}: not an option of the MAVLink transport "
                                 f"(known: {', '.join(sorted(known))})")
         options = LoopOptions(**loop)
-    check_loop_options(options)
-    return options
+    return options.check()
 
 
 def run(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int | None = None,
@@ -148,7 +146,7 @@ def run(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int 
         view: Any = None, **loop: Any) -> RunResult:
     """One mission of ``strategy``: in memory (``transport="direct"``; the same as run 0
     of an experiment with this seed) or over MAVLink (``"mavlink"``, with
-    :class:`~sim_bridge.closed_loop.LoopOptions` as ``options`` or as keywords:
+    :class:`~sim_bridge.runs.LoopOptions` as ``options`` or as keywords:
     ``loss=0.1``, ``connect=("udpin:0.0.0.0:14550",)``...).
 
     With ``out``, the folder of ``coopsearch run``; without, nothing is kept (over
@@ -204,7 +202,7 @@ def _fly(s: Scenario, strategy: str, seed: int, folder: Path | None, created: bo
     from mission_ctrl.link.base import LinkError
     from mission_ctrl.link.transport import EndpointError
 
-    from .single_run import run_direct, run_mission
+    from .runs import run_direct, run_mission
 
     if folder is None:
         return run_direct(s, strategy, seed, None, record, view=view)
@@ -309,7 +307,8 @@ def plan(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int
     ``coopsearch plan`` (``formats``: plan, waypoints, geojson; default all)."""
     from mission_ctrl.link.flavours import flavour_named
 
-    from .single_run import guarded, open_loop_plan, write_plan_files
+    from .runs.plan import open_loop_plan, write_plan_files
+    from .runs.record import guarded
 
     s = _with(scenario, seed=seed, T_f=steps)
     sc.parse_strategy(strategy)

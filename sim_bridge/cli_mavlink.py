@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
-
 from fake_autopilot.flavours import flavour_names
 from mission_ctrl.cli import CliError, add_signing_arg, endpoint, integer, number, probability
-from mission_ctrl.config import ConfigError
 
-MAX_SPEEDUP = 1000.0  # the built-in vehicles keep pace to about 800x (README, Performance)
-MAX_LATENCY_MS = 10_000.0  # beyond a few seconds every vehicle is declared lost anyway
+from .runs.options import MAX_LATENCY_MS, MAX_SPEEDUP, PLANNERS, VEHICLE_KINDS
+
 _speedup = number(0, MAX_SPEEDUP, lo_open=True)
 _latency = number(0, MAX_LATENCY_MS)
 
@@ -35,7 +32,7 @@ def add_mavlink_args(p: argparse.ArgumentParser) -> None:
                    help=f"latency injected in the built-in vehicles, 0..{MAX_LATENCY_MS:g} ms")
     g.add_argument("--autopilot", choices=sorted(flavour_names()), default="ardupilot",
                    help="flavour of the built-in vehicles")
-    g.add_argument("--vehicle", choices=("copter",), default="copter",  # the search flies copters
+    g.add_argument("--vehicle", choices=VEHICLE_KINDS, default="copter",
                    help="kind of the built-in vehicles")
     g.add_argument("--gcs", type=endpoint, metavar="ENDPOINT",
                    help="also show the team to a ground station, e.g. udpout:127.0.0.1:14550 "
@@ -47,7 +44,7 @@ def add_mavlink_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--vehicles", type=_count, default=None, metavar="N",
                    help="with --connect: wait for N vehicles and fly the N lowest system ids "
                    "(default: every autopilot heard within 1.5 s of each endpoint's first)")
-    g.add_argument("--planners", choices=("ground", "onboard"), default="ground",
+    g.add_argument("--planners", choices=PLANNERS, default="ground",
                    help="ground: one ground process plans for every vehicle (the default); "
                    "onboard: a companion process per vehicle plans for it alone, over a "
                    "simulated mesh, and the ground only watches")
@@ -73,41 +70,10 @@ def check_transport(args: argparse.Namespace) -> None:
                        "ground only watches; each companion can report to a station itself)")
 
 
-def check_loop_options(opts: Any) -> None:
-    """Check LoopOptions given in Python (:func:`sim_bridge.api.run`) by the rules of
-    these options; a ConfigError names the option. Endpoints are checked for their form
-    only (an unreachable one fails when the run opens it, before anything is flown)."""
-    from mission_ctrl.link.transport import EndpointError, parse_endpoint
-
-    checks = [("loss", probability, opts.loss), ("latency_ms", _latency, opts.latency_ms)]
-    if not opts.lockstep:
-        checks.append(("speedup", _speedup, opts.speedup))
-    checks += [("gcs", parse_endpoint, opts.gcs)] if opts.gcs is not None else []
-    checks += [("connect", parse_endpoint, c) for c in opts.connect]
-    for name, parse, value in checks:
-        try:
-            parse(str(value))
-        except (argparse.ArgumentTypeError, EndpointError) as e:
-            raise ConfigError(f"{name}: {e}") from None
-    for name, value, known in (("autopilot", opts.autopilot, sorted(flavour_names())),
-                               ("vehicle", opts.vehicle, ["copter"]),
-                               ("planners", opts.planners, ["ground", "onboard"])):
-        if value not in known:
-            raise ConfigError(f"{name}: {value!r}: must be one of {', '.join(known)}")
-    if opts.vehicles is not None and (not opts.connect or isinstance(opts.vehicles, bool)
-                                      or not isinstance(opts.vehicles, int) or opts.vehicles < 1):
-        raise ConfigError(f"vehicles: {opts.vehicles!r}: a count >= 1, with connect")
-    if opts.connect and (opts.loss or opts.latency_ms):
-        raise ConfigError("loss, latency_ms: act on the built-in vehicles, not on external "
-                          "ones (connect)")
-    if opts.planners == "onboard" and opts.gcs:
-        raise ConfigError("planners='onboard': without gcs (the ground only watches)")
-
-
 def loop_options(args: argparse.Namespace):
     if args.transport == "direct":
         return None
-    from .closed_loop import LoopOptions
+    from .runs.options import LoopOptions
 
     return LoopOptions(lockstep=args.speedup is None, speedup=args.speedup or 10.0,
                        loss=args.loss, latency_ms=args.latency_ms, autopilot=args.autopilot,

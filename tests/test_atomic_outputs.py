@@ -153,7 +153,7 @@ def test_rows_are_written_as_the_csv_module_writes_them():
 
 def test_a_map_that_cannot_be_drawn_is_recorded_and_the_run_completes(tmp_path, monkeypatch):
     from sim_bridge import output
-    from sim_bridge.single_run import run_direct
+    from sim_bridge.runs import run_direct
 
     def broken(fig, path, dpi):
         raise ValueError("Image size of 850x85100 pixels is too large")

@@ -10,8 +10,8 @@ import time
 import pytest
 
 from sim_bridge import scenario as sc
-from sim_bridge.closed_loop import LoopOptions, run_mavlink
-from sim_bridge.single_run import run_direct
+from sim_bridge.runs import LoopOptions, run_mavlink
+from sim_bridge.runs import run_direct
 
 
 def rows(path):

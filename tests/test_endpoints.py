@@ -521,7 +521,7 @@ def test_an_external_autopilot_flies_a_short_search_over_each_transport(tmp_path
     """``--connect`` with a fake-autopilot process: over UDP it sends to the bridge's
     ``udpin://`` URL; over TCP it listens as SITL does and the bridge connects (``tcp:``)."""
     from sim_bridge import scenario as sc
-    from sim_bridge.closed_loop import LoopOptions, run_mavlink
+    from sim_bridge.runs import LoopOptions, run_mavlink
 
     if transport == "tcp":
         port = free_tcp_port()
@@ -547,7 +547,7 @@ def test_an_external_autopilot_flies_a_short_search_over_each_transport(tmp_path
 def _fly_shared(tmp_path, vehicle_at: str, connect: str, port: int, vehicles: int | None = None,
                 proto: str = "udp"):
     from sim_bridge import scenario as sc
-    from sim_bridge.closed_loop import LoopOptions, run_mavlink
+    from sim_bridge.runs import LoopOptions, run_mavlink
 
     s = sc.apply_sets(sc.preset("paper"), ["T_f=4", "M=0"])
     with fake_autopilot("--sysid", "23", "--count", "3", "--port-step", "0", "--connect", vehicle_at,

@@ -181,7 +181,7 @@ def test_the_radio_keys_are_scenario_keys_variant_keys_and_refused_when_bad():
 
 def test_with_the_default_radio_the_shared_runner_runs_and_the_files_keep_their_columns(tmp_path):
     from sim_bridge.batch import make_run
-    from sim_bridge.single_run import run_direct
+    from sim_bridge.runs import run_direct
 
     s = paper("T_f=10")
     assert type(make_run(s, "cooperative", [0])) is DirectRun
@@ -212,7 +212,7 @@ def test_an_experiment_with_a_networked_variant_adds_the_local_uncertainty_colum
 def test_summary_json_says_what_each_uavs_radio_did_and_how_far_its_map_strayed(tmp_path):
     import json
 
-    from sim_bridge.single_run import run_direct
+    from sim_bridge.runs import run_direct
 
     s = paper("T_f=20", "M=0", "comm_range=3", "comm_relay=true")
     run_direct(s, "cooperative", 1, tmp_path / "n")

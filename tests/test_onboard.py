@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 
 from sim_bridge import scenario as sc
-from sim_bridge.closed_loop import LoopOptions
-from sim_bridge.onboard_run import run_onboard
-from sim_bridge.single_run import run_direct
+from sim_bridge.runs import LoopOptions
+from sim_bridge.runs import run_onboard
+from sim_bridge.runs import run_direct
 
 
 def rows(path: Path) -> list[list[str]]:
@@ -234,7 +234,7 @@ def test_onboard_planners_fly_external_autopilots(tmp_path):
 def test_a_run_whose_every_planner_failed_before_its_first_step_is_a_failure_naming_why(tmp_path):
     from types import SimpleNamespace
 
-    from sim_bridge.onboard_run import _none_searched
+    from sim_bridge.runs.onboard import none_searched as _none_searched
 
     (tmp_path / "onboard-1.log").write_text("onboard 1: 1 vehicles answering\n"
                                             "coopsearch: error: requesting telemetry failed\n")

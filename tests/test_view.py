@@ -145,7 +145,7 @@ def test_a_replay_rebuilds_every_steps_maps_while_holding_few_whole_ones(tmp_pat
 
 
 def test_a_recording_never_changes_the_runs_numbers(tmp_path):
-    from sim_bridge.single_run import run_direct
+    from sim_bridge.runs import run_direct
 
     s = api.scenario("paper", T_f=60, seed=5)
     run_direct(s, "cooperative", 5, tmp_path / "plain", record=False)
