@@ -25,19 +25,24 @@ def fly(tmp_path, name, s, strategy, seed, **opts):
     return summary, rows(out / "run.csv")
 
 
-def direct(tmp_path, s, strategy, seed):
+def direct(tmp_path, s, strategy, seed, summary=False):
     out = tmp_path / f"direct-{strategy}-{seed}"
-    run_direct(s, strategy, seed, out)
-    return rows(out / "run.csv")
+    doc = run_direct(s, strategy, seed, out)
+    return (rows(out / "run.csv"), doc) if summary else rows(out / "run.csv")
 
 
 @pytest.mark.parametrize("strategy", ["cooperative", "greedy", "random", "coordinated"])
 @pytest.mark.parametrize("seed", [1, 7])
 def test_lockstep_mavlink_run_equals_the_direct_run(tmp_path, strategy, seed):
+    """The same rows, and the same record of every vehicle in the one summary schema:
+    its cells, whether and why and at which row it was lost."""
     s = sc.apply_sets(sc.preset("paper"), ["T_f=15", "pkill=0.5"])  # deaths early
     summary, got = fly(tmp_path, "ml", s, strategy, seed)
     assert summary["error"] is None
-    assert got == direct(tmp_path, s, strategy, seed)
+    want, doc = direct(tmp_path, s, strategy, seed, summary=True)
+    assert got == want
+    assert summary["vehicles"] == doc["vehicles"]
+    assert any(not v["alive"] for v in doc["vehicles"])
 
 
 def test_px4_flavour_gives_the_same_run(tmp_path):

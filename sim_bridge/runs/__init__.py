@@ -13,14 +13,25 @@
 
 from __future__ import annotations
 
-from . import direct, ground, onboard  # noqa: F401 (each registers its runner)
+from typing import Any
+
 from .direct import run_direct
-from .ground import run_mavlink
-from .onboard import run_onboard
 from .options import LoopOptions
 from .record import MissionRecord, finish_status, guarded
-from .table import RUNNERS, Runner, register_runner, run_mission, runner_for
+from .table import RUNNERS, Runner, run_mission, runner_for
 
 __all__ = ["LoopOptions", "MissionRecord", "RUNNERS", "Runner", "finish_status", "guarded",
-           "register_runner", "run_direct", "run_mavlink", "run_mission", "run_onboard",
-           "runner_for"]
+           "run_direct", "run_mavlink", "run_mission", "run_onboard", "runner_for"]
+
+
+def __getattr__(name: str) -> Any:
+    """The MAVLink runners' functions, imported when first used."""
+    if name == "run_mavlink":
+        from .ground import run_mavlink
+
+        return run_mavlink
+    if name == "run_onboard":
+        from .onboard import run_onboard
+
+        return run_onboard
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

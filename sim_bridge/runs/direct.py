@@ -11,10 +11,9 @@ from ..networked import NET_METRICS, NetworkedRun
 from ..output import RUN_COLUMNS, plot_map
 from ..view.frame import scene
 from .record import KILLED, Ending, MissionRecord, finish_status
-from .table import Runner, register_runner
+from .table import Runner
 
 
-@register_runner
 class DirectRunner(Runner):
     transport = "direct"
     record_view = True  # write view.jsonl.gz (off only to measure what it costs)

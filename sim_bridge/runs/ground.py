@@ -32,7 +32,7 @@ from ..view.tap import link_of
 from ..world import SimWorld
 from .options import LoopOptions
 from .record import Ending, MissionRecord
-from .table import Runner, register_runner
+from .table import Runner
 
 
 def networked_planners(s: Scenario, strategy: str, seed: int, sim: SimWorld,
@@ -69,7 +69,6 @@ def ground_link(sysids: list[int], opts: LoopOptions) -> tuple[GroundLink, list[
     return link, ports
 
 
-@register_runner
 class GroundRunner(Runner):
     transport, planners = "mavlink", "ground"
 

@@ -31,7 +31,7 @@ from ..view.tap import link_of
 from .companions import Companions, companion_args
 from .options import LoopOptions
 from .record import Ending, MissionRecord
-from .table import Runner, register_runner
+from .table import Runner
 
 
 def _news_in(mesh: SimMesh, session: SearchSession, k: int) -> bool:
@@ -61,7 +61,6 @@ def none_searched(codes: list[int | None], watcher: Watcher, out: Path) -> str |
     return f"every onboard planner failed before the search; planner 1: {last[:300]}"
 
 
-@register_runner
 class OnboardRunner(Runner):
     transport, planners = "mavlink", "onboard"
 

@@ -1,16 +1,17 @@
 """The runner table: which runner flies a mission, by its transport and its planners.
 
-A runner is one small class, registered with ``@register_runner`` under its
+A runner is one small class, named in :data:`RUNNERS` under its
 ``(transport, planners)``: ``direct`` (world and planner in memory), ``mavlink`` with
 ``ground`` planners (the ground plans for every vehicle), ``mavlink`` with ``onboard``
 ones (a companion process per vehicle). A new transport (a ROS 2 bridge, say) is a new
-runner file and one registered class. :class:`Runner` is the one skeleton they share:
+runner file and one line of the table. :class:`Runner` is the one skeleton they share:
 open the world and the record, fly, close what was opened whatever happened, and finish
 the record with what the runner says of the run.
 """
 
 from __future__ import annotations
 
+import importlib
 import time
 from pathlib import Path
 from typing import Any, Callable, ClassVar
@@ -73,23 +74,24 @@ class Runner:
         planner searched at all)."""
 
 
-RUNNERS: dict[tuple[str, str], type[Runner]] = {}
-
-
-def register_runner(cls: type[Runner]) -> type[Runner]:
-    RUNNERS[(cls.transport, cls.planners)] = cls
-    return cls
+# (transport, planners) -> the module and class of its runner, imported when first asked
+# for (the direct runner needs none of the MAVLink side's imports)
+RUNNERS: dict[tuple[str, str], str] = {
+    ("direct", "ground"): "sim_bridge.runs.direct:DirectRunner",
+    ("mavlink", "ground"): "sim_bridge.runs.ground:GroundRunner",
+    ("mavlink", "onboard"): "sim_bridge.runs.onboard:OnboardRunner",
+}
 
 
 def runner_for(opts: LoopOptions | None) -> type[Runner]:
     """The runner of these options (None: the direct transport)."""
     key = ("direct", "ground") if opts is None else ("mavlink", opts.planners)
-    try:
-        return RUNNERS[key]
-    except KeyError:
+    if key not in RUNNERS:
         known = ", ".join(f"{t}/{p}" for t, p in sorted(RUNNERS))
         raise ConfigError(f"no runner for transport {key[0]} with {key[1]} planners "
-                          f"(known: {known})") from None
+                          f"(known: {known})")
+    module, _, name = RUNNERS[key].partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def run_mission(scenario: Scenario, strategy: str, seed: int, out: Path | None,
