@@ -79,17 +79,27 @@ def _check_experiment(out: Path, status: dict) -> None:
         assert all(sum(r[0] == n for r in rows) == per for n in names)
 
 
-def _kill_at(args: list[str], delay: float) -> int:
+def _kill_at(args: list[str], out: Path, delay: float) -> int:
+    """Start the command and SIGKILL it ``delay`` s after its folder is first marked (or
+    ``delay`` s after the start, if the kill is meant to land before that); the exit
+    status (0 if it finished first). The start is waited for, not timed: a loaded
+    machine takes longer to import and check."""
     proc = subprocess.Popen(SIM + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        proc.wait(delay)
+        deadline = time.monotonic() + 60.0
+        while delay >= 0 and not (out / "status.json").exists() and proc.poll() is None \
+                and time.monotonic() < deadline:
+            time.sleep(0.01)
+        proc.wait(abs(delay))
     except subprocess.TimeoutExpired:
         proc.send_signal(signal.SIGKILL)
-    return proc.wait()
+    return proc.wait(60)
 
 
 _rng = random.Random(2026)
-DELAYS = sorted(_rng.uniform(0.3, 2.4) for _ in range(4))
+# one kill before the folder is made (negative: counted from the start), three while it
+# is written (its files are made within ~2 s of work)
+DELAYS = [-0.05] + sorted(_rng.uniform(0.0, 1.5) for _ in range(3))
 
 
 @pytest.mark.parametrize("kind", ["run", "experiment"])
@@ -99,7 +109,7 @@ def test_a_kill_at_any_moment_leaves_whole_files_and_an_incomplete_marker(tmp_pa
     seen = set()
     for i, delay in enumerate(DELAYS):
         out = tmp_path / f"{kind}-{i}"
-        status = _kill_at([*args, "--out", str(out)], delay)
+        status = _kill_at([*args, "--out", str(out)], out, delay)
         state = _check_folder(out, finished=status == 0).get("status")
         assert state in (None, "running", "complete"), (delay, state)
         if state == "complete":  # finished, though perhaps killed on its way out
