@@ -177,7 +177,7 @@ def _options():
     import argparse
 
     from sim_bridge.cli import build_parser
-    from sim_bridge.cli_help import parsers
+    from sim_bridge.cli.help import parsers
 
     for p in parsers(build_parser()):
         for a in p._actions:
@@ -186,7 +186,7 @@ def _options():
 
 
 def test_every_option_has_help_and_shows_its_default():
-    from sim_bridge.cli_help import default_text
+    from sim_bridge.cli.help import default_text
 
     seen = 0
     for prog, option, action in _options():

@@ -31,14 +31,14 @@ from typing import Any, Callable, Sequence
 
 from mission_ctrl.cli import CliError, run_command
 
-from . import api
-from . import scenario as sc
-from .cli_parser import SUBCOMMANDS
-from .cli_parser import build_parser as _build
-from .folders import new_folder_name
-from .output import plot_warning
-from .stopping import EXIT_TERMINATED, Terminated, sigterm_raises
-from .view.command import after_run, cmd_view, start_view
+from .. import api
+from .. import scenario as sc
+from .parser import SUBCOMMANDS
+from .parser import build_parser as _build
+from ..folders import new_folder_name
+from ..output import plot_warning
+from ..stopping import EXIT_TERMINATED, Terminated, sigterm_raises
+from ..view.command import after_run, cmd_view, start_view
 
 
 def _resolve(args: argparse.Namespace, **extra: Any) -> sc.Scenario:
@@ -101,7 +101,7 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    from .experiment import progress_steps
+    from ..experiment import progress_steps
 
     strategies = sc.strategy_list(args.strategies)
     s = api.experiment_scenario(_resolve(args), strategies=strategies, runs=args.runs,
@@ -130,7 +130,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .cli_mavlink import check_transport, loop_options
+    from .mavlink import check_transport, loop_options
 
     s = _resolve(args, T_f=args.steps, seed=args.seed)
     sc.parse_strategy(args.strategy)  # refuse an unknown strategy before anything runs

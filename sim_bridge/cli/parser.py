@@ -10,8 +10,8 @@ from mission_ctrl.cli import Parser, add_ground_commands, path_arg
 from mission_ctrl.link.flavours import cli_names
 from mission_ctrl.plans.formats import format_names
 
-from . import scenario as sc
-from .cli_help import DefaultsFormatter, show_defaults, version
+from .. import scenario as sc
+from .help import DefaultsFormatter, show_defaults, version
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -80,7 +80,7 @@ def _add_experiment(sub, run: Command) -> None:
 
 
 def _add_view(p: argparse.ArgumentParser) -> None:
-    from .view.command import view_address
+    from ..view.command import view_address
 
     p.add_argument("--view", type=view_address, metavar="[HOST:]PORT",
                    help="watch the run live in a browser: serve the page at this port (host "
@@ -94,7 +94,7 @@ def _add_run_and_demo(sub, run: Command, demo: Command) -> None:
         description="Fly one mission of one strategy: in memory (--transport direct) or over "
         "MAVLink. Writes run.csv (flushed every step), summary.json, config.toml, map.png.",
     )
-    from .cli_mavlink import add_mavlink_args
+    from .mavlink import add_mavlink_args
 
     add_scenario_args(p)
     p.add_argument("--strategy", default="cooperative", help="cooperative, greedy, random or a variant")
@@ -219,14 +219,14 @@ def build_parser(commands: Mapping[str, Command], only: str | None = None) -> ar
     if wanted & {"upload", "download"}:
         add_ground_commands(sub)
     if "onboard" in wanted:
-        from .onboard_cli import add_onboard
+        from .onboard import add_onboard
 
         add_onboard(sub, add_scenario_args)
         _explain(sub.choices["onboard"], "--seed", "default: the scenario's seed key")
     if "scenario" in wanted:
         _add_scenario(sub, commands["scenario"])
     if "view" in wanted:
-        from .view.command import add_view_command
+        from ..view.command import add_view_command
 
         add_view_command(sub, commands["view"])
     show_defaults(parser)

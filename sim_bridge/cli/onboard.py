@@ -23,9 +23,9 @@ from mission_ctrl.control.team import return_team
 from mission_ctrl.plans.files import write_text_atomic
 from mission_ctrl.search.seeding import tie_keys
 
-from . import scenario as sc
-from .radio import comm_of, split_variant
-from .world import World
+from .. import scenario as sc
+from ..radio import comm_of, split_variant
+from ..world import World
 
 
 def team_arg(text: str) -> list[int]:

@@ -6,7 +6,7 @@ import argparse
 from fake_autopilot.flavours import flavour_names
 from mission_ctrl.cli import CliError, add_signing_arg, endpoint, integer, number, probability
 
-from .runs.options import MAX_LATENCY_MS, MAX_SPEEDUP, PLANNERS, VEHICLE_KINDS
+from ..runs.options import MAX_LATENCY_MS, MAX_SPEEDUP, PLANNERS, VEHICLE_KINDS
 
 _speedup = number(0, MAX_SPEEDUP, lo_open=True)
 _latency = number(0, MAX_LATENCY_MS)
@@ -73,7 +73,7 @@ def check_transport(args: argparse.Namespace) -> None:
 def loop_options(args: argparse.Namespace):
     if args.transport == "direct":
         return None
-    from .runs.options import LoopOptions
+    from ..runs.options import LoopOptions
 
     return LoopOptions(lockstep=args.speedup is None, speedup=args.speedup or 10.0,
                        loss=args.loss, latency_ms=args.latency_ms, autopilot=args.autopilot,
