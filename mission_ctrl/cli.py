@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from . import config as rules
-from .config import ConfigError, ValueRule
+from .config import ConfigError, UsageError, ValueRule
+from .plans.files import check_writable_folder
 from .link.base import LinkError
 from .link.flavours import FlavourError
 from .link.transport import EndpointError
@@ -119,20 +120,6 @@ def _vehicle_link(args: argparse.Namespace):
     return link
 
 
-def check_writable_folder(folder: Path, option: str) -> None:
-    """Refuse (CliError) a folder that is not one, or where a file cannot be created."""
-    import tempfile
-
-    if not folder.is_dir():
-        raise CliError(f"{option} {folder}: not a folder" if folder.exists()
-                       else f"{option} {folder}: no such folder")
-    try:
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".coopsearch-", suffix=".tmp"):
-            pass
-    except OSError as e:
-        raise CliError(f"{option} {folder}: cannot write there ({e.strerror or e})") from None
-
-
 def _fence_words(sysid: int, plan, fence: bool) -> str:
     """What became of the plan's geofence and rally points, in one line."""
     n_fence, n_rally = len(plan.fence_items()), len(plan.rally_points)
@@ -184,7 +171,7 @@ def cmd_download(args: argparse.Namespace) -> int:
         format_for_path(args.out, mission=True)  # refuse a file name before connecting
     except PlanFormatError as e:
         raise CliError(f"--out {e}") from None
-    check_writable_folder(args.out.parent, "--out")
+    check_writable_folder(args.out.parent, "out")
     try:
         with _vehicle_link(args) as link:
             plan = download(link, args.sysid, fence=args.fence)
@@ -265,12 +252,23 @@ def add_ground_commands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_setup_signing)
 
 
+FLAG_NAMES = {"plots": "--plot", "formats": "--format"}  # parameters whose flag is not --NAME
+
+
+def flag_of(name: str) -> str:
+    """The command-line flag of a Python parameter: ``out`` -> ``--out``."""
+    return FLAG_NAMES.get(name, "--" + name.replace("_", "-"))
+
+
 def run_command(func: Callable[[argparse.Namespace], int], args: argparse.Namespace,
                 usage_errors: tuple[type[BaseException], ...] = ()) -> int:
     """Run a subcommand; every error the user can cause becomes one line and a status."""
     prog = getattr(args, "prog_name", "coopsearch")
     try:
         return func(args)
+    except UsageError as e:  # the API's words, in this command's flags
+        print(f"{prog}: error: {' '.join(e.worded(flag_of).split())}", file=sys.stderr)
+        return EXIT_USAGE
     except (ConfigError, CliError, EndpointError, FlavourError, *usage_errors) as e:
         print(f"{prog}: error: {_one_line(e)}", file=sys.stderr)
         return EXIT_USAGE

@@ -25,6 +25,40 @@ class ConfigError(ValueError):
     """A configuration that cannot run; the message names the field and the rule."""
 
 
+class _Words(dict):
+    """Names of parameters in a message's template, worded by ``word``."""
+
+    def __init__(self, values: dict[str, Any], word: Callable[[str], str]) -> None:
+        super().__init__(values)
+        self.word = word
+
+    def __missing__(self, name: str) -> str:
+        return self.word(name)
+
+
+def python_word(name: str) -> str:
+    """A parameter as a Python caller gives it: ``out``, a flag as ``force=True``."""
+    return f"{name}=True" if name in FLAGS else name
+
+
+FLAGS = {"force"}  # parameters that are switches: said as ``force=True`` in Python
+
+
+class UsageError(ValueError):
+    """A call that cannot be done as asked: an ``out`` folder that cannot be used, an
+    unknown file format, a plot of a key that is not varied. The message speaks of the
+    parameters in Python's words (``out``, ``force=True``); a command line words it in
+    its own (:meth:`worded` with its flags: ``--out``, ``--force``). In the template,
+    ``{name}`` is a parameter's name unless ``values`` gives it a value."""
+
+    def __init__(self, template: str, **values: Any) -> None:
+        self.template, self.values = template, values
+        super().__init__(self.worded(python_word))
+
+    def worded(self, word: Callable[[str], str]) -> str:
+        return self.template.format_map(_Words(self.values, word))
+
+
 def field_types(cls: type) -> dict[str, str]:
     """Field name -> how its values are read: the ``kind`` in the field's metadata (e.g.
     ``float_or_inf``), else its annotation text."""

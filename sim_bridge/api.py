@@ -10,8 +10,9 @@ records; ``coopsearch`` is a thin layer over these functions.
 Nothing is written unless ``out`` is given; then the folder is the command's, file for
 file (``coopsearch experiment --out DIR`` and ``api.experiment(..., out=DIR)`` write the
 same bytes). Every input is checked before anything runs or any folder is made, and bad
-input raises the command's one-line errors: :class:`ScenarioError` (a value, key, file or
-option) or :class:`CliError` (an ``out`` folder that cannot be used).
+input raises a one-line error: :class:`ScenarioError` (a value, key, file or option) or
+:class:`UsageError` (an ``out`` folder that cannot be used, an unknown format; its words
+are Python's, ``out`` and ``force=True``, where the command says ``--out`` and ``--force``).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from mission_ctrl.cli import CliError
+from mission_ctrl.config import UsageError
 from mission_ctrl.plans.formats import format_names
 
 from . import experiment as ex
@@ -31,9 +32,11 @@ from .folders import discard_unstarted, prepare_out
 from .results import ExperimentResult, PlanResult, RunResult, SweepResult
 from .scenario import Scenario, ScenarioError
 
+CliError = UsageError  # its former name, kept for callers that catch it
+
 __all__ = ["CliError", "ExperimentResult", "PlanResult", "Preset", "RunResult", "Scenario",
-           "ScenarioError", "SweepJob", "SweepResult", "experiment", "experiment_scenario",
-           "plan", "presets", "run", "scenario", "sweep", "sweep_job"]
+           "ScenarioError", "SweepJob", "SweepResult", "UsageError", "experiment",
+           "experiment_scenario", "plan", "presets", "run", "scenario", "sweep", "sweep_job"]
 
 ScenarioLike = Scenario | str | None  # a scenario, a preset's name, or None: paper
 
@@ -282,7 +285,8 @@ def sweep_job(scenario: ScenarioLike = None, vary: Mapping[str, Any] | Sequence[
               strategies=list(strategies) if strategies is not None else None)
     vary = sw.vary_from(vary)
     if [k for k in plots if k not in dict(vary)]:
-        raise CliError(f"--plot {list(plots)}: each key must be one of --vary {[k for k, _ in vary]}")
+        raise UsageError("{plots} {given}: each key must be one of {vary} {keys}",
+                         given=list(plots), keys=[k for k, _ in vary])
     if scheduler:
         executor = sw.Executor("dask", workers, scheduler)
     else:
@@ -315,8 +319,8 @@ def plan(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int
     formats = list(format_names()) if formats is None else list(formats)
     bad = [f for f in formats if f not in format_names()]
     if bad or not formats:
-        raise CliError(f"--format: unknown {', '.join(bad) or 'empty'} "
-                       f"(known: {', '.join(format_names())})")
+        raise UsageError("{formats}: unknown {bad} (known: {known})",
+                         bad=", ".join(bad) or "empty", known=", ".join(format_names()))
     flavour_named(autopilot)  # an unknown firmware is refused before anything is made
     folder = prepare_out(Path(out), force=force) if out is not None else None
     p, world = open_loop_plan(s, strategy)

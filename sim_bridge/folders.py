@@ -79,22 +79,24 @@ def prepare_out(out: Path, force: bool = False, reuse: bool = False) -> Path:
     """Check an ``--out`` folder before anything runs, create it, and (``force``) remove the
     files a previous run left there. A folder that holds a run's files is refused unless
     ``force`` (or ``reuse``: a sweep resumes in its own folder); a folder that cannot be
-    created or written is refused. Errors are one-line CliErrors."""
-    from mission_ctrl.cli import CliError, check_writable_folder
+    created or written is refused: a one-line UsageError naming ``out`` (and ``force``)."""
+    from mission_ctrl.config import UsageError
+    from mission_ctrl.plans.files import check_writable_folder
 
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise CliError(f"--out {out}: exists and is not a folder")
+        raise UsageError("{out} {path}: exists and is not a folder", path=out)
     used = [] if reuse else output_files(out)
     if used and not force:
         names = ", ".join(p.name for p in used[:4]) + (", ..." if len(used) > 4 else "")
-        raise CliError(f"--out {out}: already holds a run's files ({names}); give --force to "
-                       "remove them first, or choose another folder")
+        raise UsageError("{out} {path}: already holds a run's files ({names}); give {force} "
+                         "to remove them first, or choose another folder", path=out, names=names)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise CliError(f"--out {out}: cannot create the folder ({e.strerror or e})") from None
-    check_writable_folder(out, "--out")
+        raise UsageError("{out} {path}: cannot create the folder ({why})", path=out,
+                         why=e.strerror or e) from None
+    check_writable_folder(out, "out")
     for p in used:
         p.unlink(missing_ok=True)
     return out

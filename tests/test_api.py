@@ -142,11 +142,35 @@ def _cli_error(*args, cwd):
     (["plan", "--format", "kml"], lambda out: api.plan(formats=["kml"], out=out)),
 ])
 def test_bad_input_raises_the_commands_one_line_error_and_makes_no_folder(tmp_path, argv, call):
+    """The same error as the command's, worded in the command's flags where it names a
+    parameter (a UsageError), word for word otherwise; no folder made either way."""
+    from mission_ctrl.cli import flag_of
+
     want = _cli_error(*argv, "--out", str(tmp_path / "cli"), cwd=tmp_path)
-    with pytest.raises((api.ScenarioError, api.CliError)) as e:
+    with pytest.raises((api.ScenarioError, api.UsageError)) as e:
         call(tmp_path / "api")
-    assert str(e.value) == want
+    said = e.value.worded(flag_of) if isinstance(e.value, api.UsageError) else str(e.value)
+    assert said == want
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_a_used_folder_is_refused_in_pythons_words_and_in_the_commands():
+    """The API says ``out`` and ``force=True``, the command ``--out`` and ``--force``."""
+    import tempfile
+
+    from mission_ctrl.cli import flag_of
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run"
+        api.run(steps=2, out=out)
+        with pytest.raises(api.UsageError) as e:
+            api.run(steps=2, out=out)
+        assert str(e.value).startswith(f"out {out}: already holds a run's files")
+        assert "give force=True to remove them first" in str(e.value)
+        assert "--" not in str(e.value)
+        assert e.value.worded(flag_of).startswith(f"--out {out}: already holds")
+        assert "give --force to remove them first" in e.value.worded(flag_of)
+        assert api.run(steps=2, out=out, force=True).summary["error"] is None
 
 
 def test_the_transport_and_its_options_are_checked():

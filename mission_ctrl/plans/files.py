@@ -14,6 +14,8 @@ import secrets
 from pathlib import Path
 from typing import Any
 
+from ..config import UsageError
+
 
 class PlanFormatError(ValueError):
     """A plan file that did not read cleanly: one line naming the file, the place and the problem."""
@@ -85,3 +87,19 @@ def loads_json(text: str, source: str) -> Any:
         raise PlanFormatError(source, f"line {e.lineno} column {e.colno}", f"invalid JSON: {e.msg}") from None
     except ValueError as e:
         raise PlanFormatError(source, "", f"invalid JSON: {e}") from None
+
+
+def check_writable_folder(folder: Path, option: str) -> None:
+    """Refuse (UsageError naming the parameter ``option``) a folder that is not one, or
+    where a file cannot be created."""
+    import tempfile
+
+    if not folder.is_dir():
+        raise UsageError("{%s} {folder}: %s" % (option, "not a folder" if folder.exists()
+                                                 else "no such folder"), folder=folder)
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".coopsearch-", suffix=".tmp"):
+            pass
+    except OSError as e:
+        raise UsageError("{%s} {folder}: cannot write there ({why})" % option, folder=folder,
+                         why=e.strerror or e) from None
