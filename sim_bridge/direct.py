@@ -66,7 +66,7 @@ class DirectRun:
         self.scenario, s = scenario, scenario.search
         self.seed = scenario.experiment.seed if seed is None else seed
         self.world = SimWorld(scenario, self.seed, runs)
-        self.runs, self.worlds, self.is_target = self.world.runs, self.world.worlds, self.world.is_target
+        self.runs, self.worlds = self.world.runs, self.world.worlds
         self.grid = make_grid(s.Lx, s.Ly)
         self.session = SearchSession(
             self.grid, s.strategy_params(split_variant(strategy)[0]), self.world.threat, s.N,
@@ -80,7 +80,7 @@ class DirectRun:
         return self.session.t
 
     def metrics(self) -> dict[str, np.ndarray]:
-        return self.session.metrics(self.is_target)
+        return self.session.metrics(self.world.targets_at(self.session.t))
 
     def step(self) -> None:
         ses, t = self.session, self.session.t

@@ -94,21 +94,29 @@ class SimWorld:
         self.runs = np.asarray(list(runs), dtype=np.int64)
         self.worlds = [World.draw(scenario, seed, int(r)) for r in self.runs]
         self.sensor = SensorModel(s.pc, s.pf)
-        self.is_target = np.stack([w.target_mask for w in self.worlds])  # (R, C)
+        self._targets = np.stack([w.target_mask for w in self.worlds])  # (R, C)
         self.threat = np.stack([w.threat for w in self.worlds])  # (R, C), eq. 3
         draws = [world_draws(scenario, seed, int(r), s.T_f + 1) for r in self.runs]
         self.u_sensor = np.stack([d[0] for d in draws])  # (R, T_f + 1, N)
         self.u_threat = np.stack([d[1] for d in draws])
 
+    def targets_at(self, step: int) -> np.ndarray:
+        """``(R, C)``: which cells hold a target at step ``step`` (0: the start), the truth
+        every runner scores against, draws readings from and shows. This world's targets
+        stay put, so every step gives the same mask; a world whose targets move answers
+        here per step, and nothing else holds a mask of its own."""
+        return self._targets
+
     def on_arrival(self, vehicle: int, cell: int, step: int, run: int = 0) -> tuple[bool, bool]:
         """(reading, killed) of ``vehicle`` over ``cell`` at step ``step``."""
-        reading = self.sensor.read(self.is_target[run, cell], self.u_sensor[run, step - 1, vehicle])
+        reading = self.sensor.read(self.targets_at(step)[run, cell],
+                                   self.u_sensor[run, step - 1, vehicle])
         killed = self.u_threat[run, step - 1, vehicle] < self.threat[run, cell]
         return bool(reading), bool(killed)
 
     def on_arrivals(self, step: int, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(readings, killed), each ``(R, N)``, of every vehicle over ``cells`` ``(R, N)``."""
-        readings = self.sensor.read(np.take_along_axis(self.is_target, cells, axis=1),
+        readings = self.sensor.read(np.take_along_axis(self.targets_at(step), cells, axis=1),
                                     self.u_sensor[:, step - 1])
         killed = self.u_threat[:, step - 1] < np.take_along_axis(self.threat, cells, axis=1)
         return readings, killed

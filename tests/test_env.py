@@ -119,7 +119,8 @@ def _blind_sensor(par, shift):
     u = world.u_sensor
     u[:] = np.where(u < 0.5, 0.0, par.unwrapped.scenario.search.pc)
     if shift:
-        world.is_target[:] = np.roll(world.is_target, shift, axis=1)
+        truth = world.targets_at(0)  # the world's one mask: every step's truth
+        truth[:] = np.roll(truth, shift, axis=1)
 
 
 def test_the_truth_never_reaches_observations_or_infos():

@@ -20,8 +20,8 @@ def test_the_survivors_last_scan_one_step_past_T_f_reads_the_next_draw():
     q = s.search
     world = SimWorld(s, seed=4, runs=[2])
     u_sensor, u_threat = world_draws(s, 4, 2, q.T_f + 1)
-    target = int(np.flatnonzero(world.is_target[0])[0])
-    empty = int(np.flatnonzero(~world.is_target[0])[0])
+    target = int(np.flatnonzero(world.targets_at(0)[0])[0])
+    empty = int(np.flatnonzero(~world.targets_at(0)[0])[0])
     cells = np.array([[target] * q.N])
     readings, killed = world.on_arrivals(q.T_f + 1, cells)
     assert (readings[0] == (u_sensor[q.T_f] < q.pc)).all()

@@ -170,12 +170,13 @@ class SearchCore:
             nxt = np.where(bad, np.take_along_axis(cand, fix, axis=-1)[..., 0], nxt)
         self._decided = np.where(alive, nxt, fleet.committed)
         kind = self.options.reward
-        before = rw.snapshot(kind, run.session, run.is_target, self.params, self.T_f, alive)
+        before = rw.snapshot(kind, run.session, run.world.targets_at(run.t), self.params, self.T_f,
+                             alive)
         run.step()
         self._decided = None
         lost = alive & ~run.session.fleet.alive
-        return Outcome(rw.rewards(kind, run.session, run.is_target, before, alive, lost), lost,
-                       bad)
+        truth = run.world.targets_at(run.t)
+        return Outcome(rw.rewards(kind, run.session, truth, before, alive, lost), lost, bad)
 
     def _as_moves(self, moves: Any) -> np.ndarray:
         a = np.asarray(moves)

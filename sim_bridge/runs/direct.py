@@ -25,14 +25,14 @@ class DirectRunner(Runner):
         run, N = self.run, s.search.N
         if self.networked:
             run.inspect = True
-        world = run.worlds[0]
-        sc = scene(run.grid, s, world.threats, world.target_mask, strategy=self.strategy,
+        world, truth = run.worlds[0], run.world.targets_at(0)[0]
+        sc = scene(run.grid, s, world.threats, truth, strategy=self.strategy,
                    seed=self.seed, transport="direct",
                    folder=None if self.out is None else str(self.out), own_maps=self.networked)
         self.record = MissionRecord(self.out, s, self.strategy, self.seed,
                                     RUN_COLUMNS + (NET_METRICS if self.networked else ()),
                                     run.session.cells()[0], range(1, N + 1), sc,
-                                    world.target_mask, self.view, self.record_view)
+                                    truth, self.view, self.record_view)
         self.own = (lambda i: run.knowledge.maps_of(0, i)) if self.networked else None
 
     def _row(self, t: int) -> None:
@@ -60,7 +60,7 @@ class DirectRunner(Runner):
             self.worst = max(range(N), key=lambda i: nets[i]["mean_map_disagreement"])
             fields["own_map"] = {"file": "map-own.png", "vehicle": self.worst}
         lost = [None if a is None else KILLED for a in rec.lost_at]
-        summary = rec.finish(run.session, run.worlds[0], Ending(fields, vehicles, lost, ""))
+        summary = rec.finish(run.session, run.world, Ending(fields, vehicles, lost, ""))
         if self.networked and rec.out is not None:
             self._plot_own_map()
         return summary
@@ -68,8 +68,9 @@ class DirectRunner(Runner):
     def _plot_own_map(self) -> None:
         """map-own.png: the map of the UAV whose own map strayed furthest from the fused one."""
         run, rec, worst, world = self.run, self.record, self.worst, self.run.worlds[0]
+        truth = run.world.targets_at(run.session.t)[0]
         P, _, zeta = run.knowledge.maps_of(0, worst)
-        plot_map(rec.out / "map-own.png", run.grid, self.s, P, zeta, world.target_mask,
+        plot_map(rec.out / "map-own.png", run.grid, self.s, P, zeta, truth,
                  world.threats, [rec.cells[worst]], [rec.lost_at[worst] is not None],
                  f"UAV {worst}'s own map (the one furthest from the fused map), "
                  f"t = {run.session.t}")

@@ -93,14 +93,14 @@ class GroundRunner(Runner):
                                                 comm, not source.strict)
         starts = start_states(grid, q.N)
         self.start_cells = [grid.decode(int(x))[:2] for x in starts]
-        world = sim.worlds[0]
-        sc = scene(grid, s, world.threats, world.target_mask, strategy=self.strategy,
+        world, truth = sim.worlds[0], sim.targets_at(0)[0]
+        sc = scene(grid, s, world.threats, truth, strategy=self.strategy,
                    seed=self.seed, transport=f"mavlink ({source.clock_name})",
                    folder=str(self.out), own_maps=net is not None)
         self.record = MissionRecord(self.out, s, self.strategy, self.seed,
                                     RUN_COLUMNS + (() if net is None else NET_METRICS),
                                     [int(grid.cell_of[x]) for x in starts], source.sysids, sc,
-                                    world.target_mask, self.view)
+                                    truth, self.view)
         self.own = None if net is None else (lambda i: net.knowledge.maps_of(0, i))
         try:
             self.link, self.ports = ground_link(source.sysids, opts)
@@ -113,7 +113,7 @@ class GroundRunner(Runner):
                                     network=net)
 
     def _on_step(self, t: int, ses: SearchSession, rep: StepReport) -> None:
-        m = ses.metrics(self.sim.is_target)
+        m = ses.metrics(self.sim.targets_at(t))
         if self.network is not None:  # the networked model's columns, as the direct run's
             net = self.network
             m["local_uncertainty"] = net.knowledge.local_uncertainty(ses.alive)
@@ -159,7 +159,7 @@ class GroundRunner(Runner):
         vehicles = [{} if self.network is None else {"network": net}
                     for net in (self.network.summary() if self.network else [None] * N)]
         lost = [self.ctl.lost_reasons.get(i) for i in range(N)]
-        return self.record.finish(self.session, self.sim.worlds[0],
+        return self.record.finish(self.session, self.sim,
                                   Ending(fields, vehicles, lost, "MAVLink, ", opts.autopilot))
 
 

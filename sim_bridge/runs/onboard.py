@@ -82,14 +82,14 @@ class OnboardRunner(Runner):
         self.session = session = SearchSession(
             grid, q.strategy_params(split_variant(self.strategy)[0]), sim.threat[0], q.N, q.p0,
             q.confirm)
-        world = sim.worlds[0]
-        sc = scene(grid, s, world.threats, world.target_mask, strategy=self.strategy,
+        world, truth = sim.worlds[0], sim.targets_at(0)[0]
+        sc = scene(grid, s, world.threats, truth, strategy=self.strategy,
                    seed=self.seed, transport=f"mavlink ({source.clock_name}), onboard planners",
                    folder=str(self.out), own_maps=False)
         self.record = MissionRecord(self.out, s, self.strategy, self.seed,
                                     RUN_COLUMNS + (() if comm.perfect else NET_METRICS),
                                     [int(grid.cell_of[x]) for x in start_states(grid, q.N)],
-                                    source.sysids, sc, world.target_mask, self.view)
+                                    source.sysids, sc, truth, self.view)
         self.mesh = mesh = SimMesh(comm, self.seed, source.sysids, grid, q.T_f, opts.signing_key,
                                    lockstep=source.strict).start()
         self.link = _watching_link(source.sysids, opts.signing_key)
@@ -100,7 +100,7 @@ class OnboardRunner(Runner):
                                last_word=source.strict)
 
     def _on_step(self, t: int, ses: SearchSession, rep: StepReport, local_u: float) -> None:
-        m = ses.metrics(self.sim.is_target)
+        m = ses.metrics(self.sim.targets_at(t))
         mesh = self.mesh
         if not self.comm.perfect:
             sent, delivered = mesh.counts(t) or (0, 0)
@@ -155,7 +155,7 @@ class OnboardRunner(Runner):
         vehicles = [{"planner": stopped.get(i, "searched to the end"),
                      "planner_exit": codes[i] if i < len(codes) else None} for i in range(N)]
         lost = [str(w.losses[i]) if i in w.losses else None for i in range(N)]
-        return self.record.finish(ses, self.sim.worlds[0],
+        return self.record.finish(ses, self.sim,
                                   Ending(fields, vehicles, lost, "onboard planners, "), cells)
 
     def after(self, summary: dict[str, Any]) -> None:

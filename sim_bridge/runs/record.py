@@ -124,12 +124,14 @@ class MissionRecord:
         self.writer.close()
         self.tap.close()
 
-    def finish(self, ses: Any, world: Any, ending: Ending, cells: Sequence[Sequence[int]] | None = None,
+    def finish(self, ses: Any, sim: Any, ending: Ending, cells: Sequence[Sequence[int]] | None = None,
                maps: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
-        """summary.json, map.png and the flown paths. ``cells``: what each vehicle flew, if
-        the runner knows it better than the rows did (onboard: from the scans); ``maps``:
-        the (probability, confirmed) maps drawn, default the session's."""
+        """summary.json, map.png and the flown paths, from the session ``ses`` and the world
+        ``sim`` (:class:`~sim_bridge.world.SimWorld`, run 0). ``cells``: what each vehicle
+        flew, if the runner knows it better than the rows did (onboard: from the scans);
+        ``maps``: the (probability, confirmed) maps drawn, default the session's."""
         cells = [list(c) for c in (cells if cells is not None else self.cells)]
+        world = sim.worlds[0]
         alive = ses.alive[0]
         s = self.scenario
         summary = self.writer.summary({
@@ -145,7 +147,7 @@ class MissionRecord:
             return summary
         P, confirmed = maps if maps is not None else (ses.maps.target_probability[0],
                                                       ses.maps.confirmed[0])
-        plot_map(self.out / "map.png", ses.grid, s, P, confirmed, world.target_mask,
+        plot_map(self.out / "map.png", ses.grid, s, P, confirmed, sim.targets_at(ses.t)[0],
                  world.threats, cells, [not a for a in alive],
                  f"{s.name}, {self.strategy}, seed {self.seed}, {ending.title}t = {ses.t}")
         write_flown_paths(self.out, s, cells, confirmed, world.threats, ending.autopilot)
