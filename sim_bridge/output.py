@@ -219,7 +219,7 @@ def _draw_map(grid: Grid, scenario: Scenario, P, confirmed, is_target, threats, 
     ax.plot(bx, by, "X", color="orange", mec="k", ms=9, label="confirmed (false)")
     for i, cells in enumerate(paths):
         yy, xx = np.divmod(np.asarray(cells, dtype=int), Lx)
-        label = f"UAV {i}" if len(paths) <= 20 else ("UAV paths" if i == 0 else None)
+        label = f"UAV {i + 1}" if len(paths) <= 20 else ("UAV paths" if i == 0 else None)
         ax.plot(xx, yy, "-", color=f"C{i % 10}", lw=1.3, alpha=0.9, label=label)
         ax.plot(xx[-1], yy[-1], "x" if lost[i] else "s", color=f"C{i % 10}", ms=10, mec="k",
                 mew=2 if lost[i] else 1)

@@ -58,7 +58,7 @@ class DirectRunner(Runner):
             nets = run.network_summary()
             vehicles = [{"network": net} for net in nets]
             self.worst = max(range(N), key=lambda i: nets[i]["mean_map_disagreement"])
-            fields["own_map"] = {"file": "map-own.png", "vehicle": self.worst}
+            fields["own_map"] = {"file": "map-own.png", "vehicle": self.worst, "sysid": self.worst + 1}
         lost = [None if a is None else KILLED for a in rec.lost_at]
         summary = rec.finish(run.session, run.world, Ending(fields, vehicles, lost, ""))
         if self.networked and rec.out is not None:
@@ -72,7 +72,7 @@ class DirectRunner(Runner):
         P, _, zeta = run.knowledge.maps_of(0, worst)
         plot_map(rec.out / "map-own.png", run.grid, self.s, P, zeta, truth,
                  world.threats, [rec.cells[worst]], [rec.lost_at[worst] is not None],
-                 f"UAV {worst}'s own map (the one furthest from the fused map), "
+                 f"UAV {worst + 1}'s own map (the one furthest from the fused map), "
                  f"t = {run.session.t}")
 
 
