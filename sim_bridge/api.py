@@ -121,8 +121,11 @@ def experiment(scenario: ScenarioLike = None, *, strategies: Sequence[str] | str
 
 def _loop_options(transport: str, options: Any, loop: dict[str, Any]) -> Any:
     """The MAVLink transport's options (None for the direct one), checked."""
-    if transport not in ("direct", "mavlink"):
-        raise ScenarioError(f"transport {transport!r}: must be 'direct' or 'mavlink'")
+    from .runs.table import TRANSPORTS
+
+    if transport not in TRANSPORTS:
+        raise ScenarioError(f"transport {transport!r}: must be "
+                            + " or ".join(repr(t) for t in TRANSPORTS))
     if transport == "direct":
         if options is not None or loop:
             raise ScenarioError(f"{', '.join(loop) or 'options'}: only with transport='mavlink' "

@@ -11,6 +11,7 @@ from mission_ctrl.link.flavours import cli_names
 from mission_ctrl.plans.formats import format_names
 
 from .. import scenario as sc
+from ..runs.table import TRANSPORTS
 from .help import DefaultsFormatter, show_defaults, version
 
 Command = Callable[[argparse.Namespace], int]
@@ -101,7 +102,7 @@ def _add_run_and_demo(sub, run: Command, demo: Command) -> None:
     p.add_argument("--seed", type=int, help="seed; the same as run 0 of an experiment with "
                    "this seed (default: the scenario's seed key)")
     _steps(p)
-    p.add_argument("--transport", choices=("direct", "mavlink"), default="direct",
+    p.add_argument("--transport", choices=TRANSPORTS, default="direct",
                    help="direct: world and planner in memory; mavlink: fly autopilots over "
                    "MAVLink (the built-in fake ones, or --connect)")
     add_mavlink_args(p)

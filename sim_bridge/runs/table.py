@@ -81,6 +81,7 @@ RUNNERS: dict[tuple[str, str], str] = {
     ("mavlink", "ground"): "sim_bridge.runs.ground:GroundRunner",
     ("mavlink", "onboard"): "sim_bridge.runs.onboard:OnboardRunner",
 }
+TRANSPORTS = tuple(dict.fromkeys(t for t, _ in RUNNERS))  # --transport's choices, in order
 
 
 def runner_for(opts: LoopOptions | None) -> type[Runner]:
