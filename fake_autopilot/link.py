@@ -26,17 +26,14 @@ from typing import Any, Callable
 
 from coopsearch_dialect import mavlink as mav
 from coopsearch_dialect.endpoints import EndpointSpec, StreamPort, parse_endpoint
-from coopsearch_dialect.signing import key_from_file_bytes, signature_verdict, signing_now
+from coopsearch_dialect.signing import (SignedParser, load_signing_key, rejected_for_signature,
+                                        sign_outgoing, signing_now, stamp)
 
+__all__ = ["FaultConfig", "Link", "load_signing_key", "parse_endpoint", "signing_now"]
 
-def load_signing_key(path: str) -> bytes:
-    """Read a signing key file: 64 hex digits are the raw 32-byte key; anything else is a
-    passphrase hashed with SHA-256 (what MAVProxy's ``signing setup PASSPHRASE`` does)."""
-    with open(path, "rb") as f:
-        data = f.read()
-    if not data.strip():
-        raise ValueError(f"signing key file {path} is empty")
-    return key_from_file_bytes(data)
+# the counter of each refusal of the signature check
+REFUSED = {"unsigned": "rx_rejected_unsigned", "bad_signature": "rx_rejected_bad_signature",
+           "replayed": "rx_rejected_replay"}
 
 
 @dataclass
@@ -63,24 +60,6 @@ class FaultConfig:
         for a, b in self.outages:
             if not (0 <= a < b):
                 raise ValueError(f"bad outage interval {a}:{b}")
-
-
-class _Parser(mav.MAVLink):
-    """MAVLink parser whose signature check tells bad signatures from replays."""
-
-    def __init__(self, stats: Counter) -> None:
-        super().__init__(None, 0, 0)
-        self.robust_parsing = True
-        self.stats = stats
-        self.signed_failed = False
-
-    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
-        verdict = signature_verdict(self.signing, msgbuf, srcSystem, srcComponent)
-        if verdict is None:
-            return True
-        self.stats["rx_rejected_bad_signature" if verdict == "bad_signature" else "rx_rejected_replay"] += 1
-        self.signed_failed = True
-        return False
 
 
 class _Writer:
@@ -163,10 +142,8 @@ class Link:
         self._frames: list[bytes] = []  # frames of the hub's streams not yet taken
         self._open()
         self.signing_key = signing_key
-        self.parser = _Parser(self.stats)
-        if signing_key is not None:
-            self.parser.signing.secret_key = signing_key
-            self.parser.signing.allow_unsigned_callback = self._unsigned
+        self.parser = SignedParser(self._refused)
+        self.parser.set_key(signing_key)
         self._encoders: dict[tuple[int, int], mav.MAVLink] = {}
         self._writer = _Writer(self)
         self._delayed: list[tuple[float, int, bytes, str]] = []  # (due wall, n, data, dir)
@@ -202,10 +179,7 @@ class Link:
         if enc is None:
             enc = mav.MAVLink(self._writer, srcSystem=sysid, srcComponent=compid)
             if self.signing_key is not None:
-                enc.signing.secret_key = self.signing_key
-                enc.signing.sign_outgoing = True
-                enc.signing.link_id = 0
-                enc.signing.timestamp = signing_now()
+                sign_outgoing(enc, self.signing_key)
             self._encoders[key] = enc
         return enc
 
@@ -213,21 +187,16 @@ class Link:
         """Sign with ``key`` from now on and accept only frames signed with it (None:
         signing off, everything accepted): what SETUP_SIGNING does."""
         self.signing_key = key
-        self.parser.signing.secret_key = key
-        self.parser.signing.allow_unsigned_callback = None if key is None else self._unsigned
+        self.parser.set_key(key)
         for enc in self._encoders.values():
-            enc.signing.secret_key = key
-            enc.signing.sign_outgoing = key is not None
-            enc.signing.link_id = 0
-            enc.signing.timestamp = max(enc.signing.timestamp, signing_now())
+            sign_outgoing(enc, key)
 
     def send(self, sysid: int, compid: int, msg: Any) -> None:
         """Encode and send one message from component ``compid``."""
         if self.silent or self.closed:
             return
         enc = self.encoder(sysid, compid)
-        if self.signing_key is not None:
-            enc.signing.timestamp = max(enc.signing.timestamp, signing_now())
+        stamp(enc)
         enc.send(msg)
         self.stats["tx_msgs"] += 1
 
@@ -297,12 +266,9 @@ class Link:
                 self.stats["tx_errors"] += 1
 
     # -- inbound --------------------------------------------------------------------------
-    def _unsigned(self, _mav: Any, _msgid: int) -> bool:
-        if self.parser.signed_failed:  # a signed frame that failed: counted already
-            self.parser.signed_failed = False
-            return False
-        self.stats["rx_rejected_unsigned"] += 1
-        return False
+    def _refused(self, why: str) -> None:
+        """A frame the signature check dropped, counted by why."""
+        self.stats[REFUSED[why]] += 1
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -375,7 +341,7 @@ class Link:
                 reason = str(getattr(m, "reason", ""))
                 if "CRC" in reason:
                     self.stats["rx_bad_crc"] += 1
-                elif "signature" in reason:
+                elif rejected_for_signature(m):
                     pass  # counted by the signing check
                 elif "prefix" in reason:
                     self.stats["rx_garbage"] += 1

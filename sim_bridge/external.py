@@ -27,9 +27,9 @@ from typing import Any
 
 from coopsearch_dialect import ScanSender, mavlink
 from coopsearch_dialect.endpoints import frame_header, split_frames
+from coopsearch_dialect.signing import sign_outgoing, stamp
 from mission_ctrl.geo import GeoGrid
 from mission_ctrl.link import LinkError
-from mission_ctrl.link.signing import sign_outgoing, stamp
 from mission_ctrl.link.transport import Endpoint
 
 from .scenario import Scenario

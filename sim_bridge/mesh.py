@@ -33,9 +33,9 @@ from typing import Sequence
 import numpy as np
 
 from coopsearch_dialect import mavlink
+from coopsearch_dialect.signing import new_signing_state, sign_outgoing, stamp
 from mission_ctrl.control.networked import StepPeriod
 from mission_ctrl.link.liveness import SILENCE_GRACE
-from mission_ctrl.link.signing import new_signing_state, sign_outgoing, stamp
 from mission_ctrl.onboard.mesh import DatagramParser, MeshCounters
 from mission_ctrl.onboard.news import NewsError, from_frames
 from mission_ctrl.search.grid import Grid

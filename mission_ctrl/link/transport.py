@@ -46,7 +46,7 @@ from coopsearch_dialect.endpoints import frame_header, split_frames
 
 from .endpoints import Addr, Endpoint, EndpointError, parse_endpoint
 from .liveness import HEARTBEAT_TIMEOUT
-from .signing import SignedParser, new_signing_state, rejected_for_signature, sign_outgoing, stamp
+from .signing import SignedParser, counting, new_signing_state, rejected_for_signature, sign_outgoing, stamp
 
 GCS_SYSID = 255
 GCS_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
@@ -161,7 +161,7 @@ class Transport:
         (a watching ground station's frames are the vehicles' to check)."""
         if self._rx_signing is None or ep is self.forward:
             return None
-        return lambda: SignedParser(self._rx_signing, self.counters)
+        return lambda: SignedParser(counting(self.counters), self._rx_signing)
 
     def _datagrams(self, ep: Endpoint, fd: int) -> Iterator[tuple[Addr, list[Any]]]:
         """(address, messages) of every datagram (or stream frame) waiting on ``fd``."""

@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 from coopsearch_dialect import mavlink
 
-from ..link.signing import SignedParser, new_signing_state, sign_outgoing, stamp
+from ..link.signing import SignedParser, counting, new_signing_state, rejected_for_signature, sign_outgoing, stamp
 from ..link.transport import EndpointError, LinkCounters
 
 COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
@@ -73,7 +73,7 @@ class DatagramParser:
         a truncated frame) or a frame the key refused (counted by the parser)."""
         p = self._parsers.get(addr)
         if p is None:
-            p = (SignedParser(self.signing_state, self.counters) if self.signing_state
+            p = (SignedParser(counting(self.counters), self.signing_state) if self.signing_state
                  else mavlink.MAVLink(None))
             p.robust_parsing = True
             self._parsers[addr] = p
@@ -102,10 +102,9 @@ class MeshLink:
         self.key = signing_key
         self._rx = None
         if signing_key is not None:
-            sign_outgoing(self.encoder, signing_key)
             # its own signing stream: the vehicle's sensor signs as (system, 191) on link 0,
             # and a receiver of both would take one stream's timestamps for replays
-            self.encoder.signing.link_id = PLANNER_LINK_ID
+            sign_outgoing(self.encoder, signing_key, PLANNER_LINK_ID)
             self._rx = new_signing_state(signing_key)
         self.session = random.SystemRandom().randrange(1, 2**32)
         self.seq = 0
