@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from coopsearch_dialect import mavlink as mav
+from coopsearch_dialect.datagrams import parse_datagram, read_datagrams
 from coopsearch_dialect.endpoints import EndpointSpec, StreamPort, parse_endpoint
 from coopsearch_dialect.signing import (SignedParser, load_signing_key, rejected_for_signature,
                                         sign_outgoing, signing_now, stamp)
@@ -276,20 +277,17 @@ class Link:
     def _datagrams(self) -> list[bytes]:
         """Every datagram waiting (a listening link answers its latest peers)."""
         out = []
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return out
-            except OSError:
-                self.stats["rx_errors"] += 1
-                return out
+        for addr, data in read_datagrams(self.sock, self._rx_error):
             if self.closed:
                 continue
             if self.mode == "udpin" and addr not in self.peers:
                 self.peers.append(addr)
                 del self.peers[:-self.MAX_PEERS]
             out.append(data)
+        return out
+
+    def _rx_error(self, _e: OSError) -> None:
+        self.stats["rx_errors"] += 1
 
     def receive(self) -> list[Any]:
         """Read every waiting datagram (or frame); return the messages that passed (in order)."""
@@ -325,17 +323,12 @@ class Link:
         return self._delayed[0][0] if self._delayed else math.inf
 
     def _inbound_parse(self, data: bytes) -> None:
-        p = self.parser
-        try:
-            msgs = p.parse_buffer(data) or []
-        except Exception:  # pymavlink raises on some malformed payloads even when robust
+        msgs, truncated = parse_datagram(self.parser, data)
+        if msgs is None:  # pymavlink raises on some malformed payloads even when robust
             self.stats["rx_bad_other"] += 1
             msgs = []
-        if p.buf_len() > 0:
+        if truncated:
             self.stats["rx_truncated"] += 1
-        p.buf = bytearray()
-        p.buf_index = 0
-        p.expected_length = mav.HEADER_LEN_V1 + 2
         for m in msgs:
             if m.get_type() == "BAD_DATA":
                 reason = str(getattr(m, "reason", ""))

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from coopsearch_dialect import ScanSender, mavlink
+from coopsearch_dialect.datagrams import read_datagrams
 from coopsearch_dialect.endpoints import frame_header, split_frames
 from coopsearch_dialect.signing import sign_outgoing, stamp
 from mission_ctrl.geo import GeoGrid
@@ -187,11 +188,7 @@ class ExternalBridge:
                         continue
                     self._from_link(ln, data, addr)
                 continue
-            while True:
-                try:
-                    data = v.to_ground.recv(65535)
-                except (BlockingIOError, InterruptedError, OSError):
-                    break
+            for _, data in read_datagrams(v.to_ground):
                 self._from_ground(v, data)
 
     def _to_vehicle(self, v: _Vehicle, data: bytes) -> None:

@@ -33,6 +33,7 @@ from typing import Sequence
 import numpy as np
 
 from coopsearch_dialect import mavlink
+from coopsearch_dialect.datagrams import read_datagrams
 from coopsearch_dialect.signing import new_signing_state, sign_outgoing, stamp
 from mission_ctrl.control.networked import StepPeriod
 from mission_ctrl.link.liveness import SILENCE_GRACE
@@ -235,11 +236,7 @@ class SimMesh:
         while not self.stop.is_set():
             ready, _, _ = select.select([self.sock], [], [], 0.02)
             now = time.monotonic()
-            while ready:
-                try:
-                    data, addr = self.sock.recvfrom(65535)
-                except (BlockingIOError, InterruptedError, OSError):
-                    break
+            for addr, data in read_datagrams(self.sock) if ready else ():
                 self._take(data, addr, now)
             if not self.lockstep:
                 self._deliver_due(now)

@@ -14,6 +14,7 @@ import socket
 from typing import Any, Callable
 
 from coopsearch_dialect import mavlink
+from coopsearch_dialect.datagrams import read_datagrams
 from coopsearch_dialect.endpoints import (CONNECT_TIMEOUT, FORMS, Addr, EndpointError, EndpointSpec,
                                           StreamPort, parse_endpoint)
 
@@ -108,15 +109,7 @@ class UdpEndpoint(Endpoint):
         return [self.sock.fileno()]
 
     def read(self, fd: int) -> list[tuple[Addr, bytes]]:
-        out = []
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return out
-            except OSError:  # e.g. ICMP port unreachable reported on a udpout socket
-                return out
-            out.append((addr, data))
+        return read_datagrams(self.sock)  # an error (ICMP port unreachable on udpout) ends it
 
     def send_to(self, data: bytes, addr: Addr) -> None:
         self.sock.sendto(data, addr)

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator
 
 from coopsearch_dialect import mavlink
+from coopsearch_dialect.datagrams import parse_datagram
 from coopsearch_dialect.endpoints import frame_header, split_frames
 
 from .endpoints import Addr, Endpoint, EndpointError, parse_endpoint
@@ -71,14 +72,6 @@ class LinkCounters:
     spoofed: int = 0  # without a key: frames claiming a system from another address, dropped
     unread: int = 0  # frames of messages the ground never reads (``skip``), dropped undecoded
     unknown_message: int = 0  # frames of messages outside the dialect (PX4 sends some), not read
-
-
-def _reset(parser: Any) -> None:
-    """Forget a partial frame (pymavlink parser state as set in its constructor)."""
-    parser.buf = bytearray()
-    parser.buf_index = 0
-    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
-    parser.have_prefix_error = False
 
 
 class Transport:
@@ -175,18 +168,14 @@ class Transport:
                 data = self._unskipped(data, ep.stream, skip)
                 if not data:
                     continue
-            try:
-                msgs = ep.parser(addr, make).parse_buffer(data) or []
-            except Exception:  # a parser that chokes on garbage: drop, count, go on
+            # a frame never spans datagrams (nor the frames cut from a stream)
+            msgs, truncated = parse_datagram(ep.parser(addr, make), data)
+            if msgs is None:  # a parser that choked on garbage: drop, count, go on
                 self.counters.bad_data += 1
                 ep.parsers.pop(addr, None)
                 continue
-            p = ep.parsers.get(addr)
-            if p is not None and p.buf_index < len(p.buf):
-                # a frame never spans datagrams (nor the frames cut from a stream): what is
-                # left is a truncated frame
+            if truncated:
                 self.counters.bad_data += 1
-                _reset(p)
             yield addr, msgs
 
     def _unskipped(self, data: bytes, stream: bool, skip: frozenset[int]) -> bytes:

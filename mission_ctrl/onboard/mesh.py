@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from coopsearch_dialect import mavlink
+from coopsearch_dialect.datagrams import parse_datagram, read_datagrams
 
 from ..link.signing import SignedParser, counting, new_signing_state, rejected_for_signature, sign_outgoing, stamp
 from ..link.transport import EndpointError, LinkCounters
@@ -77,14 +78,9 @@ class DatagramParser:
                  else mavlink.MAVLink(None))
             p.robust_parsing = True
             self._parsers[addr] = p
-        try:
-            frames = p.parse_buffer(data) or []
-        except Exception:
-            frames = None
-        if not frames or p.buf_index < len(p.buf) or any(
-                f.get_type() == "BAD_DATA" for f in frames):
-            if not frames or not any("signature" in str(getattr(f, "reason", ""))
-                                     for f in frames):
+        frames, truncated = parse_datagram(p, data)
+        if not frames or truncated or any(f.get_type() == "BAD_DATA" for f in frames):
+            if not frames or not any(rejected_for_signature(f) for f in frames):
                 self.counters.bad_data += 1
             self._parsers.pop(addr, None)
             return None
@@ -150,11 +146,7 @@ class MeshLink:
         ``timeout`` s; ticks and heartbeats included, repeats of news not."""
         out: list[list[Any]] = []
         ready, _, _ = select.select([self.sock], [], [], max(timeout, 0.0))
-        while ready:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError, OSError):
-                break
+        for addr, data in read_datagrams(self.sock) if ready else ():
             frames = self.parser.frames(data, addr)
             if frames is None:
                 continue
