@@ -34,6 +34,7 @@ from ..link import GroundLink, action, telemetry
 from ..link.liveness import LivenessPolicy, Loss, LossReason
 from ..search.session import SearchSession
 from .networked import FreeNews, Networked
+from .scans import wait_for_scans
 from .team import ControlConfig
 
 
@@ -166,32 +167,17 @@ class StrictScheduler:
                 continue
             ctl.scans[(scan.step, i)] = scan
 
-    def _gone(self, i: int, now: float) -> Loss | str | None:
-        """Why vehicle ``i`` is lost for a lockstep search, or None while it may still
-        report: it said it is terminated, or its silence outlasted the grace (a shorter
-        one is an outage that the world, holding its clock, waits out too)."""
-        ctl = self.ctl
-        return ctl.liveness.gone(ctl.link.vehicles[ctl.sysids[i]].loss, now)
-
     def _wait_step(self, step: int) -> list[int]:
-        """Pump until every live vehicle reported scan ``step`` or is lost; the lost."""
+        """Pump until every live vehicle reported scan ``step`` or is lost; the lost (a
+        short silence is an outage that the world, holding its clock, waits out too)."""
         ctl = self.ctl
-        start = ctl.link.clock()
-        while True:
-            self._collect()
-            now = ctl.link.clock()
-            alive = ctl.session.alive[0]
-            missing = [i for i in np.flatnonzero(alive) if (step, i) not in ctl.scans]
-            gone = {i: why for i in missing if (why := self._gone(i, now)) is not None}
-            if len(gone) == len(missing):
-                ctl._lose(list(gone), gone.__getitem__)
-                return list(gone)
-            stalled = ctl.liveness.no_progress(start, now, f"no scan of step {step}")
-            if stalled is not None:
-                ctl._lose(list(gone), gone.__getitem__)
-                ctl._lose([i for i in missing if i not in gone], lambda i: stalled)
-                return missing
-            ctl.link.pump(0.005)
+        w = wait_for_scans(ctl.link, ctl.liveness, ctl.sysids, step, self._collect,
+                           lambda: [i for i in np.flatnonzero(ctl.session.alive[0])
+                                    if (step, i) not in ctl.scans])
+        ctl._lose(list(w.gone), w.gone.__getitem__)
+        if w.stalled is not None:
+            ctl._lose([i for i in w.missing if i not in w.gone], w.loss)
+        return w.missing
 
     def _apply_scans(self, step: int) -> None:
         ctl = self.ctl

@@ -21,6 +21,7 @@ from ..link import GroundLink
 from ..link.liveness import LivenessPolicy, Loss
 from ..search.session import SearchSession
 from .loop import StepReport
+from .scans import wait_for_scans
 from .team import ControlConfig
 
 FREE_CLOSE_WAIT = 1.0  # s a free-running watcher waits for the mesh after the planners
@@ -74,21 +75,12 @@ class Watcher:
 
     def _wait_scans(self, step: int) -> list[int]:
         """Until every live vehicle reported scan ``step`` or is lost; the lost."""
-        start = self.link.clock()
-        while True:
-            self._collect()
-            now = self.link.clock()
-            alive = self.session.alive[0]
-            missing = [i for i in np.flatnonzero(alive) if (step, i) not in self.scans]
-            vehicles = self.link.vehicles
-            gone = {i: why for i in missing
-                    if (why := self.liveness.gone(vehicles[self.sysids[i]].loss, now)) is not None}
-            stalled = self.liveness.no_progress(start, now, f"no scan of step {step}")
-            if len(gone) == len(missing) or stalled is not None:
-                for i in missing:
-                    self.losses[i] = gone.get(i) or stalled
-                return missing
-            self.link.pump(0.005)
+        w = wait_for_scans(self.link, self.liveness, self.sysids, step, self._collect,
+                           lambda: [i for i in np.flatnonzero(self.session.alive[0])
+                                    if (step, i) not in self.scans])
+        for i in w.missing:
+            self.losses[i] = w.loss(i)
+        return w.missing
 
     def _wait_planners(self, t: int) -> None:
         """Until every live vehicle's planner applied step ``t`` (or is silent), and the

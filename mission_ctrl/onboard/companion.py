@@ -31,6 +31,7 @@ import numpy as np
 
 from coopsearch_dialect import Scan, mavlink
 
+from ..control.scans import wait_for_scans
 from ..control.team import ControlConfig, prepare_team, return_team
 from ..geo import GeoGrid
 from ..link import GroundLink, action
@@ -202,18 +203,12 @@ class Onboard:
     # -- waiting ---------------------------------------------------------------------------
     def _fate(self, step: int) -> str | None:
         """Pump until the vehicle reported scan ``step`` (None) or is gone (why)."""
-        start = self.link.clock()
-        while True:
-            self.pump()
-            if step in self.scans:
-                return None
-            now = self.link.clock()
-            gone = self.liveness.gone(self.link.vehicles[self.cfg.sysid].loss, now)
-            if gone is not None:
-                return "terminated" if gone.reason is LossReason.TERMINATED else str(gone)
-            stalled = self.liveness.no_progress(start, now, f"no scan of step {step}")
-            if stalled is not None:
-                return str(stalled)
+        w = wait_for_scans(self.link, self.liveness, self.cfg.team, step, self.pump,
+                           lambda: [] if step in self.scans else [self.me], pump=lambda: None)
+        if not w.missing:
+            return None
+        why = w.loss(self.me)
+        return "terminated" if why.reason is LossReason.TERMINATED else str(why)
 
     def _close_step(self, step: int, data: bytes) -> None:
         """Lockstep: wait for the mesh to close ``step``, repeating the news meanwhile."""
