@@ -4,7 +4,6 @@ runners exactly, the window, deaths and rewards."""
 
 from __future__ import annotations
 
-import ast
 import subprocess
 import sys
 from pathlib import Path
@@ -385,24 +384,10 @@ def test_render_draws_the_grid_as_text_and_as_an_image():
     assert img.render().shape == (160, 160, 3)
 
 
-# -- packaging ---------------------------------------------------------------------------------
+# -- packaging (that only sim_bridge.env imports pettingzoo or gymnasium: tests/test_layout.py) -
 def test_without_the_extra_the_import_error_names_the_install_command():
     code = "import sys; sys.modules['pettingzoo'] = None; import sim_bridge.env"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode != 0
     assert ("ImportError: sim_bridge.env needs pettingzoo: pip install 'coopsearch[env]'"
             in r.stderr.splitlines()[-1])
-
-
-def test_only_sim_bridge_env_imports_pettingzoo_or_gymnasium():
-    bad = []
-    for pkg in ("mission_ctrl", "sim_bridge", "fake_autopilot", "coopsearch_dialect"):
-        for path in (ROOT / pkg).rglob("*.py"):
-            if path.is_relative_to(ROOT / "sim_bridge" / "env"):
-                continue
-            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-                names = ([a.name for a in node.names] if isinstance(node, ast.Import)
-                         else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-                bad += [f"{path}: {n}" for n in names
-                        if n.split(".")[0] in ("pettingzoo", "gymnasium")]
-    assert not bad

@@ -1,12 +1,16 @@
-"""The code's structure holds: the ground side stands alone, no import cycles, small parts.
+"""The code's structure holds, for every package in one place: the ground side stands
+alone, each package imports only what its role allows (project packages and libraries
+alike), no import cycles, small parts.
 
-Imports are read from the source (module level and inside functions alike), so an
-import hidden in a function still counts.
+Imports are read from the source (module level, inside functions and ``if
+TYPE_CHECKING:`` blocks alike, relative ones resolved), so an import hidden in a
+function still counts.
 """
 
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
@@ -23,28 +27,30 @@ ALLOWED = {
     "coopsearch_dialect": set(),
     "sim_bridge": {"mission_ctrl", "fake_autopilot", "coopsearch_dialect"},
 }
+# the libraries a package may import besides the project and the standard library (a
+# package not named here may import any)
+LIBRARIES = {"fake_autopilot": {"pymavlink", "numpy"}}
+ALSO_ALLOWED = {"fake_autopilot.pytest_plugin": {"pytest"}}  # a pytest plugin imports pytest
+# libraries only the modules below a prefix may import (an optional extra's)
+ONLY_BELOW = {"pettingzoo": "sim_bridge.env", "gymnasium": "sim_bridge.env"}
+# modules the modules below a prefix may not import (what ALLOWED does not already say)
+NOT_BELOW = {"mission_ctrl.plans": ("mission_ctrl.cli",)}  # mission files without the CLI
 
 
-def _modules() -> dict[str, Path]:
-    out = {}
-    for pkg in PACKAGES:
-        for p in sorted((ROOT / pkg).rglob("*.py")):
-            rel = p.relative_to(ROOT)
-            parts = list(rel.with_suffix("").parts)
-            if parts[-1] == "__init__":
-                parts.pop()
-            out[".".join(parts)] = p
-    return out
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-MODULES = _modules()
+MODULES = {_module_name(p): p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))}
 WRITTEN = {n: p for n, p in MODULES.items() if p.relative_to(ROOT).as_posix() not in GENERATED}
 
 
-def _imports(name: str, path: Path) -> set[str]:
-    """Project modules that ``name`` imports (the deepest existing module of each import)."""
+def _imported(name: str, path: Path) -> set[str]:
+    """Every module ``name`` imports, dotted, relative imports resolved; ``from pkg import
+    x`` names ``pkg.x`` when that is a project module, else ``pkg``."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    found = set()
+    found: set[str] = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.ImportFrom):
             if node.level:
@@ -52,27 +58,37 @@ def _imports(name: str, path: Path) -> set[str]:
                 mod = ".".join(base + ([node.module] if node.module else []))
             else:
                 mod = node.module or ""
-            # ``from pkg import sub`` depends on the submodule; ``from pkg import name``
-            # on the module that defines the name
-            targets = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in MODULES else mod
-                       for a in node.names]
+            found.update(f"{mod}.{a.name}" if f"{mod}.{a.name}" in MODULES else mod for a in node.names)
         elif isinstance(node, ast.Import):
-            targets = [a.name for a in node.names]
-        else:
-            continue
-        for t in targets:
-            while t and t not in MODULES and "." in t:
-                t = t.rpartition(".")[0]
-            if t in MODULES and t != name:
-                found.add(t)
+            found.update(a.name for a in node.names)
+    found.discard("__future__")
     return found
 
 
-GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+IMPORTED = {name: _imported(name, path) for name, path in MODULES.items()}
 
 
-def _cycle_from(start: str) -> list[str] | None:
-    stack, on_path, done = [(start, iter(sorted(GRAPH[start])))], [start], set()
+def _project_imports(name: str) -> set[str]:
+    """Project modules that ``name`` imports (the deepest existing module of each import)."""
+    found = set()
+    for t in IMPORTED[name]:
+        while t and t not in MODULES and "." in t:
+            t = t.rpartition(".")[0]
+        if t in MODULES and t != name:
+            found.add(t)
+    return found
+
+
+GRAPH = {name: _project_imports(name) for name in MODULES}
+
+
+def _below(name: str, prefix: str) -> bool:
+    return name == prefix or name.startswith(prefix + ".")
+
+
+def _cycle_from(graph: dict[str, set[str]], start: str) -> list[str] | None:
+    """An import cycle reached from ``start`` (as module names, the first repeated last)."""
+    stack, on_path, done = [(start, iter(sorted(graph[start])))], [start], set()
     while stack:
         node, children = stack[-1]
         child = next(children, None)
@@ -83,7 +99,7 @@ def _cycle_from(start: str) -> list[str] | None:
         elif child in on_path:
             return on_path[on_path.index(child):] + [child]
         elif child not in done:
-            stack.append((child, iter(sorted(GRAPH[child]))))
+            stack.append((child, iter(sorted(graph.get(child, ())))))
             on_path.append(child)
     return None
 
@@ -92,6 +108,19 @@ def test_the_layout_check_sees_every_package_and_their_imports():
     assert {n.split(".")[0] for n in MODULES} == set(PACKAGES)
     assert "mission_ctrl.search.planner" in GRAPH["mission_ctrl.search.session"]
     assert "mission_ctrl" in {m.split(".")[0] for m in GRAPH["sim_bridge.direct"]}
+    assert {"fake_autopilot.vehicle", "fake_autopilot.services.command", "fake_autopilot.flavours.px4",
+            "mission_ctrl.plans.formats"} <= set(MODULES)
+    # relative imports resolved, one level and two
+    assert "fake_autopilot.flavours" in GRAPH["fake_autopilot.services.command"]
+    assert "fake_autopilot.flavours.base" in GRAPH["fake_autopilot.flavours.px4"]
+    assert GRAPH["mission_ctrl.plans.formats"]
+    assert "pymavlink" in IMPORTED["fake_autopilot.sitl_fleet"]  # libraries too
+
+
+def test_the_cycle_check_finds_a_cycle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert _cycle_from(graph, "d") == ["a", "b", "c", "a"]
+    assert _cycle_from({"a": {"b"}, "b": set()}, "a") is None
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -101,9 +130,33 @@ def test_each_package_imports_only_what_its_role_allows(package):
     assert not bad, "imports across the boundary: " + "; ".join(bad)
 
 
+@pytest.mark.parametrize("package", sorted(LIBRARIES))
+def test_a_package_imports_only_its_libraries_and_the_standard_library(package):
+    allowed = LIBRARIES[package] | set(PACKAGES) | set(sys.stdlib_module_names)
+    foreign = sorted(f"{m} -> {i}" for m, imported in IMPORTED.items() if m.split(".")[0] == package
+                     for i in imported
+                     if i.split(".")[0] not in allowed | ALSO_ALLOWED.get(m, set()))
+    assert not foreign, "; ".join(foreign)
+
+
+@pytest.mark.parametrize("library", sorted(ONLY_BELOW))
+def test_an_extras_library_is_imported_only_where_it_belongs(library):
+    bad = sorted(f"{m} -> {i}" for m, imported in IMPORTED.items() if not _below(m, ONLY_BELOW[library])
+                 for i in imported if i.split(".")[0] == library)
+    assert not bad, "; ".join(bad)
+
+
+@pytest.mark.parametrize("prefix", sorted(NOT_BELOW))
+def test_what_a_part_may_not_import(prefix):
+    assert any(_below(m, prefix) for m in MODULES), "the rule names modules that exist"
+    bad = sorted(f"{m} -> {i}" for m, imported in IMPORTED.items() if _below(m, prefix)
+                 for i in imported for no in NOT_BELOW[prefix] if _below(i, no))
+    assert not bad, "; ".join(bad)
+
+
 def test_no_import_cycle_between_files():
     for name in sorted(GRAPH):
-        cycle = _cycle_from(name)
+        cycle = _cycle_from(GRAPH, name)
         assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 

@@ -1,4 +1,7 @@
-"""The layout of mission_ctrl/plans: module and function sizes, imports, where names live."""
+"""What mission_ctrl/plans is made of, beyond the layout every package keeps
+(tests/test_layout.py: sizes, cycles, no simulator, fake autopilot or CLI imported):
+importing it loads none of those either, its names stay where they were, and firmwares
+are told apart by the flavour registry."""
 
 from __future__ import annotations
 
@@ -6,8 +9,6 @@ import ast
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
 
 import mission_ctrl
 import mission_ctrl.plans as plans
@@ -17,102 +18,12 @@ import mission_ctrl.plans.qgc_plan as qgc_plan
 PACKAGE_ROOT = Path(mission_ctrl.__file__).parent          # .../mission_ctrl
 REPO_ROOT = PACKAGE_ROOT.parent
 PLANS_FILES = sorted((PACKAGE_ROOT / "plans").glob("*.py"))
-MAX_MODULE_LINES = 400
-MAX_FUNCTION_LINES = 60
 FORBIDDEN = ("sim_bridge", "fake_autopilot", "mission_ctrl.cli")
 
 
 def module_name(path: Path) -> str:
     parts = path.relative_to(REPO_ROOT).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
-
-
-def imported_names(path: Path) -> set[str]:
-    """Every module a file imports, at top level or inside functions, relative imports resolved.
-
-    ``from package import name`` counts as importing ``package.name`` when that is a module
-    of the project, else ``package``.
-    """
-    name = module_name(path)
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[:len(package.split(".")) - (node.level - 1)]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module
-            out.update(f"{mod}.{a.name}" if _is_module(f"{mod}.{a.name}") else mod for a in node.names)
-    return out
-
-
-def _is_module(dotted: str) -> bool:
-    p = REPO_ROOT.joinpath(*dotted.split("."))
-    return p.with_suffix(".py").is_file() or (p / "__init__.py").is_file()
-
-
-def import_graph() -> dict[str, set[str]]:
-    """Imports between the modules of the mission_ctrl package."""
-    files = {module_name(p): p for p in PACKAGE_ROOT.rglob("*.py")}
-    return {m: {i for i in imported_names(p) if i in files and i != m} for m, p in files.items()}
-
-
-def cycles_through(graph: dict[str, set[str]], prefix: str) -> list[list[str]]:
-    """Import cycles (as module paths) that pass through a module whose name starts with ``prefix``."""
-    found: list[list[str]] = []
-    state: dict[str, int] = {}  # 1: on the current path, 2: done
-
-    def visit(m: str, path: list[str]) -> None:
-        state[m] = 1
-        for n in sorted(graph.get(m, ())):
-            if state.get(n) == 1:
-                cycle = path[path.index(n):] + [n]
-                if any(c.startswith(prefix) for c in cycle):
-                    found.append(cycle)
-            elif n not in state:
-                visit(n, path + [n])
-        state[m] = 2
-
-    for m in sorted(graph):
-        if m not in state:
-            visit(m, [m])
-    return found
-
-
-@pytest.mark.parametrize("path", PLANS_FILES, ids=lambda p: p.name)
-def test_no_plans_module_is_over_400_lines(path):
-    n = len(path.read_text().splitlines())
-    assert n <= MAX_MODULE_LINES, f"{path.name}: {n} lines"
-
-
-@pytest.mark.parametrize("path", PLANS_FILES, ids=lambda p: p.name)
-def test_no_plans_function_is_over_60_lines(path):
-    long = [(n.name, n.end_lineno - n.lineno + 1) for n in ast.walk(ast.parse(path.read_text()))
-            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
-            and n.end_lineno - n.lineno + 1 > MAX_FUNCTION_LINES]
-    assert not long, f"{path.name}: {long}"
-
-
-def test_plans_modules_import_no_cycle():
-    graph = import_graph()
-    assert "mission_ctrl.plans.formats" in graph and graph["mission_ctrl.plans.formats"], "the graph was read"
-    assert cycles_through(graph, "mission_ctrl.plans") == []
-
-
-def test_the_cycle_check_finds_a_cycle():
-    graph = {"mission_ctrl.plans.a": {"mission_ctrl.plans.b"}, "mission_ctrl.plans.b": {"mission_ctrl.plans.a"},
-             "mission_ctrl.x": set()}
-    assert cycles_through(graph, "mission_ctrl.plans") == [["mission_ctrl.plans.a", "mission_ctrl.plans.b",
-                                                            "mission_ctrl.plans.a"]]
-
-
-@pytest.mark.parametrize("path", PLANS_FILES, ids=lambda p: p.name)
-def test_plans_modules_do_not_import_the_simulator_the_fake_autopilot_or_the_cli(path):
-    bad = sorted(i for i in imported_names(path) if i.startswith(FORBIDDEN))
-    assert not bad, f"{path.name} imports {bad}"
 
 
 def test_importing_every_plans_module_loads_no_simulator_fake_autopilot_or_cli():
