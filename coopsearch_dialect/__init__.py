@@ -11,6 +11,9 @@ ground side); it holds no state of either. It provides
   acknowledges every COOPSEARCH_SCAN copy and reports each scan exactly once.
 * :class:`ScanSender` (:mod:`.sender`): the sending half: numbers scans and repeats each
   with back-off until acknowledged.
+* :mod:`.signing`: MAVLink 2 signing (the key file, signing what is sent, the check of
+  what is received), and :mod:`.datagrams`: reading a UDP socket and parsing each
+  datagram alone; both sides' links are built on them.
 
 Message ids: COOPSEARCH_SCAN = 59100, COOPSEARCH_SCAN_ACK = 59101,
 COOPSEARCH_SENSOR_STATUS = 59102; the onboard planners' mesh: COOPSEARCH_MESH_STATE =

@@ -240,13 +240,17 @@ class Link:
     def _schedule(self, data: bytes, direction: str) -> None:
         d = self._delay()
         if d <= 0.0:
-            if direction == "out":
-                self._sendto(data)
-            else:
-                self._inbound_parse(data)
+            self._release(data, direction)
             return
         self._n += 1
         heapq.heappush(self._delayed, (time.monotonic() + d, self._n, data, direction))
+
+    def _release(self, data: bytes, direction: str) -> None:
+        """A datagram through, its faults applied: sent ("out") or parsed ("in")."""
+        if direction == "out":
+            self._sendto(data)
+        else:
+            self._inbound_parse(data)
 
     def _sendto(self, data: bytes) -> None:
         if self.closed:
@@ -311,10 +315,7 @@ class Link:
         now = time.monotonic()
         while self._delayed and self._delayed[0][0] <= now:
             _, _, data, direction = heapq.heappop(self._delayed)
-            if direction == "out":
-                self._sendto(data)
-            else:
-                self._inbound_parse(data)
+            self._release(data, direction)
         out, self._inbox = self._inbox, []
         return out
 
