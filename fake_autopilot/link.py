@@ -25,18 +25,16 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from coopsearch_dialect import mavlink as mav
+from coopsearch_dialect.datagrams import parse_datagram, read_datagrams
 from coopsearch_dialect.endpoints import EndpointSpec, StreamPort, parse_endpoint
-from coopsearch_dialect.signing import key_from_file_bytes, signature_verdict, signing_now
+from coopsearch_dialect.signing import (SignedParser, load_signing_key, rejected_for_signature,
+                                        sign_outgoing, signing_now, stamp)
 
+__all__ = ["FaultConfig", "Link", "load_signing_key", "parse_endpoint", "signing_now"]
 
-def load_signing_key(path: str) -> bytes:
-    """Read a signing key file: 64 hex digits are the raw 32-byte key; anything else is a
-    passphrase hashed with SHA-256 (what MAVProxy's ``signing setup PASSPHRASE`` does)."""
-    with open(path, "rb") as f:
-        data = f.read()
-    if not data.strip():
-        raise ValueError(f"signing key file {path} is empty")
-    return key_from_file_bytes(data)
+# the counter of each refusal of the signature check
+REFUSED = {"unsigned": "rx_rejected_unsigned", "bad_signature": "rx_rejected_bad_signature",
+           "replayed": "rx_rejected_replay"}
 
 
 @dataclass
@@ -63,24 +61,6 @@ class FaultConfig:
         for a, b in self.outages:
             if not (0 <= a < b):
                 raise ValueError(f"bad outage interval {a}:{b}")
-
-
-class _Parser(mav.MAVLink):
-    """MAVLink parser whose signature check tells bad signatures from replays."""
-
-    def __init__(self, stats: Counter) -> None:
-        super().__init__(None, 0, 0)
-        self.robust_parsing = True
-        self.stats = stats
-        self.signed_failed = False
-
-    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:  # noqa: N803
-        verdict = signature_verdict(self.signing, msgbuf, srcSystem, srcComponent)
-        if verdict is None:
-            return True
-        self.stats["rx_rejected_bad_signature" if verdict == "bad_signature" else "rx_rejected_replay"] += 1
-        self.signed_failed = True
-        return False
 
 
 class _Writer:
@@ -163,10 +143,8 @@ class Link:
         self._frames: list[bytes] = []  # frames of the hub's streams not yet taken
         self._open()
         self.signing_key = signing_key
-        self.parser = _Parser(self.stats)
-        if signing_key is not None:
-            self.parser.signing.secret_key = signing_key
-            self.parser.signing.allow_unsigned_callback = self._unsigned
+        self.parser = SignedParser(self._refused)
+        self.parser.set_key(signing_key)
         self._encoders: dict[tuple[int, int], mav.MAVLink] = {}
         self._writer = _Writer(self)
         self._delayed: list[tuple[float, int, bytes, str]] = []  # (due wall, n, data, dir)
@@ -202,10 +180,7 @@ class Link:
         if enc is None:
             enc = mav.MAVLink(self._writer, srcSystem=sysid, srcComponent=compid)
             if self.signing_key is not None:
-                enc.signing.secret_key = self.signing_key
-                enc.signing.sign_outgoing = True
-                enc.signing.link_id = 0
-                enc.signing.timestamp = signing_now()
+                sign_outgoing(enc, self.signing_key)
             self._encoders[key] = enc
         return enc
 
@@ -213,21 +188,16 @@ class Link:
         """Sign with ``key`` from now on and accept only frames signed with it (None:
         signing off, everything accepted): what SETUP_SIGNING does."""
         self.signing_key = key
-        self.parser.signing.secret_key = key
-        self.parser.signing.allow_unsigned_callback = None if key is None else self._unsigned
+        self.parser.set_key(key)
         for enc in self._encoders.values():
-            enc.signing.secret_key = key
-            enc.signing.sign_outgoing = key is not None
-            enc.signing.link_id = 0
-            enc.signing.timestamp = max(enc.signing.timestamp, signing_now())
+            sign_outgoing(enc, key)
 
     def send(self, sysid: int, compid: int, msg: Any) -> None:
         """Encode and send one message from component ``compid``."""
         if self.silent or self.closed:
             return
         enc = self.encoder(sysid, compid)
-        if self.signing_key is not None:
-            enc.signing.timestamp = max(enc.signing.timestamp, signing_now())
+        stamp(enc)
         enc.send(msg)
         self.stats["tx_msgs"] += 1
 
@@ -270,13 +240,17 @@ class Link:
     def _schedule(self, data: bytes, direction: str) -> None:
         d = self._delay()
         if d <= 0.0:
-            if direction == "out":
-                self._sendto(data)
-            else:
-                self._inbound_parse(data)
+            self._release(data, direction)
             return
         self._n += 1
         heapq.heappush(self._delayed, (time.monotonic() + d, self._n, data, direction))
+
+    def _release(self, data: bytes, direction: str) -> None:
+        """A datagram through, its faults applied: sent ("out") or parsed ("in")."""
+        if direction == "out":
+            self._sendto(data)
+        else:
+            self._inbound_parse(data)
 
     def _sendto(self, data: bytes) -> None:
         if self.closed:
@@ -297,12 +271,9 @@ class Link:
                 self.stats["tx_errors"] += 1
 
     # -- inbound --------------------------------------------------------------------------
-    def _unsigned(self, _mav: Any, _msgid: int) -> bool:
-        if self.parser.signed_failed:  # a signed frame that failed: counted already
-            self.parser.signed_failed = False
-            return False
-        self.stats["rx_rejected_unsigned"] += 1
-        return False
+    def _refused(self, why: str) -> None:
+        """A frame the signature check dropped, counted by why."""
+        self.stats[REFUSED[why]] += 1
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -310,20 +281,17 @@ class Link:
     def _datagrams(self) -> list[bytes]:
         """Every datagram waiting (a listening link answers its latest peers)."""
         out = []
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return out
-            except OSError:
-                self.stats["rx_errors"] += 1
-                return out
+        for addr, data in read_datagrams(self.sock, self._rx_error):
             if self.closed:
                 continue
             if self.mode == "udpin" and addr not in self.peers:
                 self.peers.append(addr)
                 del self.peers[:-self.MAX_PEERS]
             out.append(data)
+        return out
+
+    def _rx_error(self, _e: OSError) -> None:
+        self.stats["rx_errors"] += 1
 
     def receive(self) -> list[Any]:
         """Read every waiting datagram (or frame); return the messages that passed (in order)."""
@@ -347,10 +315,7 @@ class Link:
         now = time.monotonic()
         while self._delayed and self._delayed[0][0] <= now:
             _, _, data, direction = heapq.heappop(self._delayed)
-            if direction == "out":
-                self._sendto(data)
-            else:
-                self._inbound_parse(data)
+            self._release(data, direction)
         out, self._inbox = self._inbox, []
         return out
 
@@ -359,23 +324,18 @@ class Link:
         return self._delayed[0][0] if self._delayed else math.inf
 
     def _inbound_parse(self, data: bytes) -> None:
-        p = self.parser
-        try:
-            msgs = p.parse_buffer(data) or []
-        except Exception:  # pymavlink raises on some malformed payloads even when robust
+        msgs, truncated = parse_datagram(self.parser, data)
+        if msgs is None:  # pymavlink raises on some malformed payloads even when robust
             self.stats["rx_bad_other"] += 1
             msgs = []
-        if p.buf_len() > 0:
+        if truncated:
             self.stats["rx_truncated"] += 1
-        p.buf = bytearray()
-        p.buf_index = 0
-        p.expected_length = mav.HEADER_LEN_V1 + 2
         for m in msgs:
             if m.get_type() == "BAD_DATA":
                 reason = str(getattr(m, "reason", ""))
                 if "CRC" in reason:
                     self.stats["rx_bad_crc"] += 1
-                elif "signature" in reason:
+                elif rejected_for_signature(m):
                     pass  # counted by the signing check
                 elif "prefix" in reason:
                     self.stats["rx_garbage"] += 1

@@ -20,8 +20,9 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 from coopsearch_dialect import mavlink
+from coopsearch_dialect.datagrams import parse_datagram, read_datagrams
 
-from ..link.signing import SignedParser, new_signing_state, sign_outgoing, stamp
+from ..link.signing import SignedParser, counting, new_signing_state, rejected_for_signature, sign_outgoing, stamp
 from ..link.transport import EndpointError, LinkCounters
 
 COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
@@ -73,18 +74,13 @@ class DatagramParser:
         a truncated frame) or a frame the key refused (counted by the parser)."""
         p = self._parsers.get(addr)
         if p is None:
-            p = (SignedParser(self.signing_state, self.counters) if self.signing_state
+            p = (SignedParser(counting(self.counters), self.signing_state) if self.signing_state
                  else mavlink.MAVLink(None))
             p.robust_parsing = True
             self._parsers[addr] = p
-        try:
-            frames = p.parse_buffer(data) or []
-        except Exception:
-            frames = None
-        if not frames or p.buf_index < len(p.buf) or any(
-                f.get_type() == "BAD_DATA" for f in frames):
-            if not frames or not any("signature" in str(getattr(f, "reason", ""))
-                                     for f in frames):
+        frames, truncated = parse_datagram(p, data)
+        if not frames or truncated or any(f.get_type() == "BAD_DATA" for f in frames):
+            if not frames or not any(rejected_for_signature(f) for f in frames):
                 self.counters.bad_data += 1
             self._parsers.pop(addr, None)
             return None
@@ -102,10 +98,9 @@ class MeshLink:
         self.key = signing_key
         self._rx = None
         if signing_key is not None:
-            sign_outgoing(self.encoder, signing_key)
             # its own signing stream: the vehicle's sensor signs as (system, 191) on link 0,
             # and a receiver of both would take one stream's timestamps for replays
-            self.encoder.signing.link_id = PLANNER_LINK_ID
+            sign_outgoing(self.encoder, signing_key, PLANNER_LINK_ID)
             self._rx = new_signing_state(signing_key)
         self.session = random.SystemRandom().randrange(1, 2**32)
         self.seq = 0
@@ -151,11 +146,7 @@ class MeshLink:
         ``timeout`` s; ticks and heartbeats included, repeats of news not."""
         out: list[list[Any]] = []
         ready, _, _ = select.select([self.sock], [], [], max(timeout, 0.0))
-        while ready:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError, OSError):
-                break
+        for addr, data in read_datagrams(self.sock) if ready else ():
             frames = self.parser.frames(data, addr)
             if frames is None:
                 continue
