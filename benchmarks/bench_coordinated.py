@@ -27,9 +27,8 @@ import one_core  # noqa: E402  (before numpy: one thread)
 
 import numpy as np  # noqa: E402
 
-from mission_ctrl.search import coordinated as co  # noqa: E402
 from mission_ctrl.search.coordinated_reference import reference_coordinated  # noqa: E402
-from mission_ctrl.search.planner import choose  # noqa: E402
+from mission_ctrl.search.strategies import coordinated as co  # noqa: E402
 from sim_bridge.batch import make_run  # noqa: E402
 from sim_bridge.direct import DirectRun  # noqa: E402
 from sim_bridge.experiment import run_strategy  # noqa: E402
@@ -69,7 +68,7 @@ def one_step_against_reference() -> dict:
     ses, t = run.session, run.session.t
     m, f, keys = ses.maps, ses.fleet, run.keys[:, t]
     a = time.perf_counter()
-    ours = co.coordinated_decide(ses.grid, ses.params, m, f.committed, f.alive, t, keys, None, choose)
+    ours = co.coordinated_decide(ses.grid, ses.params, m, f.committed, f.alive, t, keys)
     b = time.perf_counter()
     ref = reference_coordinated(ses.grid, ses.params, m.target_probability[0], m.certainty[0],
                                 m.confirmed[0], m.threat[0], f.committed[0], f.alive[0], t, keys[0])

@@ -17,7 +17,7 @@ from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
-from .radio import split_variant
+from .radio import read_variant
 from .scenario import Scenario
 from .world import SimWorld, World, world_draws
 
@@ -69,7 +69,7 @@ class DirectRun:
         self.runs, self.worlds, self.is_target = self.world.runs, self.world.worlds, self.world.is_target
         self.grid = make_grid(s.Lx, s.Ly)
         self.session = SearchSession(
-            self.grid, s.strategy_params(split_variant(strategy)[0]), self.world.threat, s.N,
+            self.grid, read_variant(strategy).params(s), self.world.threat, s.N,
             s.p0, s.confirm
         )
         self.keys = np.stack([tie_keys(self.seed, int(r), s.T_f, s.N) for r in self.runs])
@@ -106,7 +106,7 @@ def run_reference(
     seed = scenario.experiment.seed if seed is None else seed
     N, T_f = s.N, s.T_f
     grid = make_grid(s.Lx, s.Ly)
-    params = s.strategy_params(split_variant(strategy)[0])
+    params = read_variant(strategy).params(s)
     world = World.draw(scenario, seed, run)
     is_target = world.target_mask
     K = world.threat

@@ -15,8 +15,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from mission_ctrl.config import rule_broken
+from mission_ctrl.config import coerce, field_types, parse_value, rule_broken
 from mission_ctrl.search.seeding import stream
+from mission_ctrl.search.strategies import StrategySpec, read_spec
 
 
 @dataclass(frozen=True)
@@ -48,21 +49,22 @@ class CommConfig:
 COMM_KEYS = ("comm_range", "comm_loss", "comm_delay", "comm_relay")
 
 
+def read_variant(spec: str) -> StrategySpec:
+    """A strategy spec read with the radio's keys handed back (``others``) for the radio."""
+    return read_spec(spec, COMM_KEYS)
+
+
 def split_variant(spec: str) -> tuple[str, dict[str, Any]]:
-    """``cooperative:T=2:comm_range=4`` -> (``cooperative:T=2``, {comm_range: 4.0}): the
+    """``cooperative:T=2:comm_range=4`` -> (``cooperative:T=2``, {comm_range: '4'}): the
     radio's keys of a strategy variant apart from the planner's (values as text)."""
-    name, *parts = str(spec).strip().split(":")
-    mine = [p for p in parts if p.partition("=")[0] in COMM_KEYS]
-    rest = [p for p in parts if p not in mine]
-    return ":".join([name, *rest]), dict(p.split("=", 1) for p in mine)
+    read = read_variant(spec)
+    return read.planner_text, read.others
 
 
 def comm_of(base: CommConfig, spec: str) -> CommConfig:
     """The radio of a strategy variant: the scenario's, with the variant's comm keys."""
-    from mission_ctrl.config import coerce, field_types, parse_value
-
     kinds = field_types(CommConfig)
-    changes = {k: coerce(k, kinds[k], parse_value(v)) for k, v in split_variant(spec)[1].items()}
+    changes = {k: coerce(k, kinds[k], parse_value(v)) for k, v in read_variant(spec).others.items()}
     comm = replace(base, **changes)
     comm.check()
     return comm

@@ -29,11 +29,10 @@ from mission_ctrl.config import (ConfigError, check_probabilities, coerce, field
 from mission_ctrl.geo import GeoGrid, Placement
 from mission_ctrl.search.config import (MAX_ASPECT, MAX_CELLS, MAX_T, MAX_T_F, VARIANT_FIELDS,
                                         SearchConfig)
-from mission_ctrl.search.config import parse_strategy as _parse_planner_strategy
 from mission_ctrl.search.maps import ATTACK_METRICS
-from mission_ctrl.search.planner import Strategy
+from mission_ctrl.search.strategies import Strategy
 
-from .radio import CommConfig, comm_of, split_variant
+from .radio import CommConfig, comm_of, read_variant
 
 ScenarioError = ConfigError
 MAX_RUNS = 100_000  # Monte Carlo runs of one strategy (the paper: 50; the sweep benchmark: 1,667)
@@ -46,13 +45,12 @@ __all__ = ["ExperimentConfig", "MAX_ASPECT", "MAX_CELLS", "MAX_RUNS", "MAX_T", "
 def parse_strategy(spec: str) -> tuple[Strategy, dict[str, Any]]:
     """A strategy spec with the planner's variant keys and the radio's
     (``cooperative:T=2:comm_range=4``): the strategy and all its overrides."""
-    planner, comm = split_variant(spec)
-    strategy, overrides = _parse_planner_strategy(planner)
+    read = read_variant(spec)
     try:
         radio = comm_of(CommConfig(), spec)
     except ConfigError as e:
         raise ConfigError(f"strategies: {e} in {spec!r}") from None
-    return strategy, {**overrides, **{k: getattr(radio, k) for k in comm}}
+    return read.strategy, {**read.overrides, **{k: getattr(radio, k) for k in read.others}}
 
 
 @dataclass(frozen=True)

@@ -137,7 +137,7 @@ def test_an_even_spread_halves_each_cell_per_scan_and_leaves_the_others_whole():
 def test_coordinated_loses_no_more_uavs_on_the_way_out_of_its_starts_than_the_safest_flight():
     """Paired over 200 runs: the UAVs it loses in the first SURVIVAL_STEPS + 1 steps
     against the least expected loss of each run's starts."""
-    from mission_ctrl.search.coordinated import SURVIVAL_STEPS
+    from mission_ctrl.search.strategies.coordinated import SURVIVAL_STEPS
     from sim_bridge.direct import DirectRun
 
     s = sc.apply_sets(sc.preset("paper"), ["runs=200", "seed=5", f"T_f={SURVIVAL_STEPS + 1}"])

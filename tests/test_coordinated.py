@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mission_ctrl.search import coordinated as co
 from mission_ctrl.search.config import parse_strategy
 from mission_ctrl.search.coordinated_reference import reference_coordinated, survival_table
 from mission_ctrl.search.grid import make_grid
 from mission_ctrl.search.maps import SearchMaps
-from mission_ctrl.search.planner import PlannerParams, STRATEGIES, choose, decide
+from mission_ctrl.search.planner import PlannerParams, STRATEGIES, decide
 from mission_ctrl.search.seeding import tie_keys
+from mission_ctrl.search.strategies import coordinated as co
 from sim_bridge import scenario as sc
 from sim_bridge.batch import run_batch
 from sim_bridge.direct import DirectRun
@@ -73,7 +73,7 @@ def test_decisions_and_values_equal_the_straightforward_planner(Lx, Ly, N, t, va
     for trial in range(6):
         grid, maps, committed, alive = random_situation(rng, Lx, Ly, N)
         keys = rng.random((1, N, 3))
-        got = co.coordinated_decide(grid, p, maps, committed, alive, t, keys, None, choose)
+        got = co.coordinated_decide(grid, p, maps, committed, alive, t, keys)
         values: list = []
         want = reference_coordinated(grid, p, maps.target_probability[0], maps.certainty[0],
                                      maps.confirmed[0], maps.threat[0], committed[0], alive[0],
@@ -102,19 +102,19 @@ def test_a_uav_deciding_alone_decides_as_it_would_among_its_team():
     grid, maps, committed, alive = random_situation(rng, 8, 8, 4, R=3)
     alive[:] = True
     keys = rng.random((3, 4, 3))
-    everyone = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3, keys, None, choose)
+    everyone = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3, keys)
     # where a UAV's own tie keys decide, the earlier ones are predicted by their first best
     plain = np.zeros_like(keys)
     plain[..., 0] = 1.0
-    first_best = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3, plain, None, choose)
+    first_best = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3, plain)
     for i in range(4):
         alone = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3, plain[:, i:i + 1],
-                                      np.array([i]), choose)
+                                      np.array([i]))
         assert alone[:, 0].tolist() == first_best[:, i].tolist()
         per_run = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 3,
-                                        keys[:, i:i + 1], np.full((3, 1), i), choose)
+                                        keys[:, i:i + 1], np.full((3, 1), i))
         assert per_run[:, 0].tolist() == co.coordinated_decide(
-            grid, PARAMS, maps, committed, alive, 3, keys[:, i:i + 1], np.array([i]), choose)[:, 0].tolist()
+            grid, PARAMS, maps, committed, alive, 3, keys[:, i:i + 1], np.array([i]))[:, 0].tolist()
     assert everyone.shape == (3, 4)
 
 
@@ -129,8 +129,8 @@ def test_claims_spread_the_team():
     committed = np.array([[grid.state(5, 4, 0), grid.state(6, 4, 0)]])
     alive = np.ones((1, 2), bool)
     keys = np.zeros((1, 2, 3))
-    same = co.coordinated_decide(grid, PARAMS.with_(claim=1.0), maps, committed, alive, 0, keys, None, choose)
-    apart = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 0, keys, None, choose)
+    same = co.coordinated_decide(grid, PARAMS.with_(claim=1.0), maps, committed, alive, 0, keys)
+    apart = co.coordinated_decide(grid, PARAMS, maps, committed, alive, 0, keys)
     assert same[0, 0] == same[0, 1]
     assert apart[0, 0] != apart[0, 1]
 

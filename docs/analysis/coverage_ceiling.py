@@ -6,8 +6,8 @@ an attack region, on the paper preset, whatever the planner.
 A cell counts as safely scannable when some state in it is reached from a start state
 by moves that enter attack regions only on the way out of the start (a UAV may start
 inside one; the first move is forced), and from which the UAV can keep flying for
-:data:`~mission_ctrl.search.coordinated.SURVIVAL_STEPS` moves without entering one (the
-safe part of the viability kernel). Every other cell keeps certainty 0 unless a UAV
+:data:`~mission_ctrl.search.strategies.coordinated.SURVIVAL_STEPS` moves without entering
+one (the safe part of the viability kernel). Every other cell keeps certainty 0 unless a UAV
 risks a draw of the threat. Prints the share of such cells and the U that a team would
 leave if every UAV lived through the mission and spread its N * T_f scans evenly over
 them (a bound no planner that keeps out of the attack regions can beat), and how many
@@ -39,7 +39,7 @@ import argparse
 
 import numpy as np
 
-from mission_ctrl.search.coordinated import SURVIVAL_STEPS, survival_of
+from mission_ctrl.search.strategies.coordinated import SURVIVAL_STEPS, survival_of
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.grid import make_grid
 from script import run

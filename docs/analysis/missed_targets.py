@@ -29,7 +29,7 @@ from collections import Counter
 import numpy as np
 
 from coverage_ceiling import scannable
-from mission_ctrl.search.coordinated import cell_rewards, second_scan_reward
+from mission_ctrl.search.strategies.coordinated import cell_rewards, second_scan_reward
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.maps import bayes_update, certainty_update
 from mission_ctrl.search.rewards import target_confirmation_reward

@@ -37,7 +37,7 @@ from ..link import GroundLink, action
 from ..link.liveness import LivenessPolicy, LossReason
 from ..search.fleet import start_states
 from ..search.grid import Grid
-from ..search.planner import PlannerParams
+from ..search.strategies import StrategyParams
 from .mesh import MeshLink
 from .news import NewsError, OwnPlanner, from_frames, to_frames
 
@@ -65,7 +65,7 @@ class Plan:
     """What the search is: the grid, the planner, the a-priori threat map, the keys."""
 
     grid: Grid
-    params: PlannerParams
+    params: StrategyParams
     threat: np.ndarray
     geo: GeoGrid
     T_f: int

@@ -24,7 +24,7 @@ from ..search.fleet import Fleet
 from ..search.grid import Grid
 from ..search.knowledge import TeamKnowledge
 from ..search.maps import uncertainty
-from ..search.planner import PlannerParams
+from ..search.strategies import StrategyParams
 
 MAX_RELAYED = 255  # frames of one kind a datagram's header can count
 
@@ -52,7 +52,7 @@ class NewsError(ValueError):
 class OwnPlanner:
     """Vehicle ``me`` of a team of N: its knowledge, its decisions, its news."""
 
-    def __init__(self, grid: Grid, params: PlannerParams, threat: np.ndarray, N: int, me: int,
+    def __init__(self, grid: Grid, params: StrategyParams, threat: np.ndarray, N: int, me: int,
                  steps: int, p0: float = 0.5, confirm: str = "sticky",
                  relay: bool = False) -> None:
         self.grid, self.N, self.me = grid, N, me

@@ -1,25 +1,26 @@
 """What the planner needs to know: the grid, the team, the sensor, the rewards.
 
 :class:`SearchConfig` is the planner's part of a scenario (keys named as in the paper, so
-``--set T=4`` reads like it); strategies and their variants (``cooperative:T=2:w_c=0``)
-are parsed here because only the planner gives them meaning.
+``--set T=4`` reads like it). A strategy spec (``cooperative:T=2:w_c=0``) is read by
+:func:`~.strategies.spec.read_spec`; each strategy's parameters take their values from
+these keys (:meth:`SearchConfig.strategy_params`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
-from ..config import ConfigError, check_probabilities, coerce, field_types, parse_value, rule_broken
+from ..config import ConfigError, check_probabilities, rule_broken
 from .fleet import start_states
 from .grid import Grid, GridError, make_grid
 from .maps import CONFIRM_RULES
-from .planner import STRATEGIES, PlannerParams, Strategy
 from .reach_tables import BAND
+from .strategies import MAX_T, STRATEGIES, PlannerParams, Strategy, StrategyParams, read_spec
 
-# fields a strategy variant ("cooperative:T=2:w_c=0") may override
-VARIANT_FIELDS = ("T", "w_f", "w_e", "w_t", "w_c", "pi_t", "pi_v", "force_offset", "force_cutoff",
-                  "claim", "w_f2")
-MAX_T = 8
+# the variant keys of the strategies known at import, each strategy's in its Params order
+VARIANT_FIELDS = tuple(dict.fromkeys(k for s in STRATEGIES.values()
+                                     for k in s.Params.variant_keys()))
 # Bounds on the size of a search, checked before anything is built. A grid of 10^6 cells
 # (1000 x 1000) takes about 2 GB and a few minutes to build its reach tables; the
 # benchmarks go to 500 x 500 with 500 UAVs. The longer side is at most MAX_ASPECT times the
@@ -64,16 +65,13 @@ class SearchConfig:
         return make_grid(self.Lx, self.Ly)
 
     def planner_params(self) -> PlannerParams:
-        return PlannerParams(
-            T=self.T, T_f=self.T_f, w_f=self.w_f, w_e=self.w_e, w_t=self.w_t, w_c=self.w_c,
-            pi_t=self.pi_t, pi_v=self.pi_v, pc=self.pc, pf=self.pf, theta=self.theta,
-            force_offset=self.force_offset, force_cutoff=self.force_cutoff,
-        )
+        """The look-ahead planner's parameters of these keys (the paper's reward weights)."""
+        return PlannerParams.from_values(self)
 
-    def strategy_params(self, spec: str) -> PlannerParams:
-        """Planner parameters of a strategy spec such as ``greedy`` or ``cooperative:T=2``."""
-        strategy, overrides = parse_strategy(spec)
-        return strategy.params(self.planner_params(), overrides)
+    def strategy_params(self, spec: str) -> StrategyParams:
+        """The parameters of a strategy spec such as ``greedy`` or ``cooperative:T=2``: the
+        strategy's own object, from these keys, what it pins and the spec's overrides."""
+        return read_spec(spec).params(self)
 
     def check_grid_size(self) -> None:
         for key in ("Lx", "Ly"):
@@ -135,33 +133,7 @@ class SearchConfig:
             raise rule_broken(self, "N", str(e)) from None
 
 
-FIELD_TYPES = {**field_types(PlannerParams), **field_types(SearchConfig)}
-
-
-def parse_strategy(spec: str) -> tuple[Strategy, dict[str, float]]:
+def parse_strategy(spec: str) -> tuple[Strategy, dict[str, Any]]:
     """Split ``name:key=value:...`` into a known strategy and its overrides."""
-    name, *parts = str(spec).strip().split(":")
-    if name not in STRATEGIES:
-        raise ConfigError(
-            f"strategies: unknown strategy {name!r} (known: {', '.join(STRATEGIES)})"
-        )
-    overrides: dict[str, float] = {}
-    for part in parts:
-        key, eq, value = part.partition("=")
-        if not eq or key not in VARIANT_FIELDS:
-            raise ConfigError(
-                f"strategies: bad variant {part!r} in {spec!r} "
-                f"(expected key=value with key one of {', '.join(VARIANT_FIELDS)})"
-            )
-        overrides[key] = coerce(key, FIELD_TYPES[key], parse_value(value))
-    if "T" in overrides and not 1 <= overrides["T"] <= MAX_T:
-        raise ConfigError(f"strategies: T in {spec!r} must be in 1..{MAX_T}")
-    if overrides.get("force_cutoff", 0) < 0:
-        raise ConfigError(f"strategies: force_cutoff in {spec!r} must be >= 0 (0: off)")
-    if not 0 < overrides.get("claim", 0.5) <= 1:
-        raise ConfigError(f"strategies: claim in {spec!r} must be in (0, 1] (1: no claims)")
-    if overrides.get("w_f2", 0.0) < 0:
-        raise ConfigError(f"strategies: w_f2 in {spec!r} must be >= 0")
-    if overrides.get("force_offset", 1.0) <= 0:
-        raise ConfigError(f"strategies: force_offset in {spec!r} must be > 0")
-    return STRATEGIES[name], overrides
+    read = read_spec(spec)
+    return read.strategy, read.overrides

@@ -1,6 +1,6 @@
 """The straightforward ``coordinated`` planner: one run, plain loops, every path.
 
-The test oracle of :mod:`.coordinated`: the survival table by value iteration over a
+The test oracle of :mod:`.strategies.coordinated`: the survival table by value iteration over a
 dict of states, the look-ahead as the full tree of 3^T paths walked recursively (no
 merging of states), the rewards of eqs. 17-18 and rho_f2 in Python floats, the claims in
 a dict, the UAVs in turn by index. Slow by design; never used by the runners.
@@ -9,13 +9,11 @@ a dict, the UAVs in turn by index. Slow by design; never used by the runners.
 from __future__ import annotations
 
 import math
-from typing import Any
-
 import numpy as np
 
-from .coordinated import SURVIVAL_STEPS
 from .grid import Grid
-from .planner import TIE_TOLERANCE
+from .strategies import TIE_TOLERANCE
+from .strategies.coordinated import SURVIVAL_STEPS, CoordinatedParams
 
 
 def survival_table(grid: Grid, K: np.ndarray) -> dict[int, float]:
@@ -35,7 +33,7 @@ def survival_table(grid: Grid, K: np.ndarray) -> dict[int, float]:
     return S
 
 
-def cell_reward(p: Any, P: float, chi: float, zeta: bool, k: float) -> float:
+def cell_reward(p: CoordinatedParams, P: float, chi: float, zeta: bool, k: float) -> float:
     """g of one cell: w_f (rho_f + w_f2 rho_f2) + w_e rho_e; rho_f2 only where k = 0."""
     rho_f = rho_f2 = 0.0
     if not zeta:
@@ -48,8 +46,8 @@ def cell_reward(p: Any, P: float, chi: float, zeta: bool, k: float) -> float:
     return p.w_f * (rho_f + p.w_f2 * rho_f2) + p.w_e * (0.5 * (1.0 - chi))
 
 
-def best_path(grid: Grid, p: Any, state: int, depth: int, g: dict[int, float], K: np.ndarray,
-              S: dict[int, float], live_levels: int) -> tuple[float, list[int]]:
+def best_path(grid: Grid, p: CoordinatedParams, state: int, depth: int, g: dict[int, float],
+              K: np.ndarray, S: dict[int, float], live_levels: int) -> tuple[float, list[int]]:
     """The value of the best path from ``state`` (already entered at level ``depth``) and
     its cells after it; ``-inf`` if no viable path."""
     c = int(grid.cell_of[state])
@@ -69,7 +67,7 @@ def best_path(grid: Grid, p: Any, state: int, depth: int, g: dict[int, float], K
     return reward + (1.0 - float(K[c])) * best, path
 
 
-def reference_coordinated(grid: Grid, p: Any, P: np.ndarray, chi: np.ndarray,
+def reference_coordinated(grid: Grid, p: CoordinatedParams, P: np.ndarray, chi: np.ndarray,
                           zeta: np.ndarray, K: np.ndarray, committed: np.ndarray,
                           alive: np.ndarray, t: int, keys: np.ndarray,
                           values_out: list | None = None) -> list[int]:

@@ -18,13 +18,13 @@ import numpy as np
 
 from .grid import Grid
 from .maps import SearchMaps, uncertainty
-from .planner import PlannerParams, decide
+from .planner import StrategyParams, decide
 
 
 class TeamKnowledge:
     """Per-UAV maps and records of R runs of N UAVs."""
 
-    def __init__(self, grid: Grid, params: PlannerParams, threat: np.ndarray, N: int,
+    def __init__(self, grid: Grid, params: StrategyParams, threat: np.ndarray, N: int,
                  committed: np.ndarray, p0: float = 0.5, confirm: str = "sticky",
                  steps: int = 0, relay: bool = False, delay: int = 0,
                  window: int | None = None) -> None:
@@ -69,7 +69,7 @@ class TeamKnowledge:
         return states.reshape(R * N, N), believed.reshape(R * N, N)
 
     def decide(self, committed: np.ndarray, alive: np.ndarray, t: int,
-               keys: np.ndarray, params: PlannerParams | None = None) -> np.ndarray:
+               keys: np.ndarray, params: StrategyParams | None = None) -> np.ndarray:
         """Next committed states ``(R, N)``: each live UAV from its own knowledge (tie keys
         ``(R, N, 3)``; ``params``: another strategy's than the team's); dead ones keep theirs."""
         R, N = self.R, self.N

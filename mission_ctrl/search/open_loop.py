@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .grid import Grid
-from .planner import PlannerParams
 from .session import SearchSession
+from .strategies import StrategyParams
 
 
 @dataclass
@@ -26,7 +26,7 @@ class OpenLoopPlan:
     expected_survivors: float  # expected UAVs alive at T_f
 
 
-def plan_open_loop(grid: Grid, params: PlannerParams, threat: np.ndarray, N: int, T_f: int,
+def plan_open_loop(grid: Grid, params: StrategyParams, threat: np.ndarray, N: int, T_f: int,
                    keys: np.ndarray, p0: float = 0.5) -> OpenLoopPlan:
     """Every vehicle's path for T_f steps, and the plan's expected value."""
     ses = SearchSession(grid, params, threat, N, p0)

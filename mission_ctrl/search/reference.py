@@ -1,6 +1,6 @@
 """The straightforward planner: one run, one vehicle at a time, formulas as printed.
 
-It is the test oracle of the vectorised planner (:mod:`.planner`) and the baseline of the
+It is the test oracle of the vectorised look-ahead planner (:mod:`.strategies.lookahead`) and the baseline of the
 benchmarks: l_j by breadth-first search from each vehicle at every step, every one of the
 3^(T-1) continuations enumerated, eqs. 14 and 21-25 evaluated term by term in Python
 floats. Slow by design; never used by the runners.
@@ -14,7 +14,7 @@ from collections import deque
 import numpy as np
 
 from .grid import Grid
-from .planner import TIE_TOLERANCE, PlannerParams
+from .strategies import TIE_TOLERANCE, PlannerParams, StrategyParams
 
 
 def steps_to_cells(grid: Grid, start: int) -> dict[int, int]:
@@ -107,7 +107,7 @@ def reference_values(
 
 def reference_decide(
     grid: Grid,
-    p: PlannerParams,
+    p: StrategyParams,
     P: np.ndarray,
     chi: np.ndarray,
     zeta: np.ndarray,
@@ -117,11 +117,13 @@ def reference_decide(
     t: int,
     keys: np.ndarray,
 ) -> np.ndarray:
-    """Next committed state of each vehicle of one run, ``(N,)``."""
+    """Next committed state of each vehicle of one run, ``(N,)``: by the look-ahead rule,
+    or for ``random`` (``p.kind``) uniformly among the viable moves."""
     N = len(committed)
     out = np.array(committed, dtype=np.int64)
     values = None
     if p.kind != "random":
+        assert isinstance(p, PlannerParams)
         values = reference_values(grid, p, P, chi, zeta, K, committed, alive, t)
     for i in range(N):
         if not alive[i]:

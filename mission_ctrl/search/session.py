@@ -22,7 +22,7 @@ import numpy as np
 from .fleet import Fleet
 from .grid import Grid
 from .maps import SearchMaps, certainty_update, uncertainty
-from .planner import PlannerParams, decide
+from .planner import StrategyParams, decide
 
 
 class SearchSession:
@@ -31,7 +31,7 @@ class SearchSession:
     def __init__(
         self,
         grid: Grid,
-        params: PlannerParams,
+        params: StrategyParams,
         threat: np.ndarray,
         N: int,
         p0: float = 0.5,

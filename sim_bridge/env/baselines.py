@@ -18,15 +18,16 @@ from mission_ctrl.config import ConfigError
 from mission_ctrl.search.knowledge import TeamKnowledge
 from mission_ctrl.search.planner import decide
 from mission_ctrl.search.seeding import tie_keys
+from mission_ctrl.search.strategies import STRATEGIES
 
-from ..radio import split_variant
+from ..radio import read_variant
 from ..scenario import parse_strategy
 from .batch import BatchEnv
 from .core import SearchCore
 from .parallel import SearchParallelEnv
 from .team import TeamEnv
 
-BASELINES = ("random", "greedy", "cooperative", "coordinated")
+BASELINES = tuple(STRATEGIES)  # the strategies registered when this module is imported
 
 
 class Baseline:
@@ -35,8 +36,8 @@ class Baseline:
     ``env`` (any of the environments of :mod:`sim_bridge.env`) for its state now."""
 
     def __init__(self, strategy: str = "cooperative") -> None:
-        parse_strategy(strategy)
-        if split_variant(strategy)[1]:
+        parse_strategy(strategy)  # the radio's values checked too, as everywhere
+        if read_variant(strategy).others:
             raise ConfigError(f"strategies: {strategy!r}: the radio (comm_*) is the "
                               "environment's scenario, not the policy's")
         self.strategy = strategy

@@ -24,23 +24,48 @@ does, by another rule:
   on its own maps, predicting the earlier UAVs' paths from where it last heard they were.
 
 Ties are broken by the caller's keys as for the other strategies.
+
+Its parameters (:class:`CoordinatedParams`) are the paper's reward weights it uses, with
+its own ``claim`` and ``w_f2``; it pins ``T = 4`` and ``pi_v = 20`` over the scenario's.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Callable, Iterator
+from typing import ClassVar, Iterator, Mapping
 
 import numpy as np
 
-from .grid import DX, DY, N_ORIENT, Grid
-from .maps import SearchMaps, bayes_update
-from .rewards import exploration_reward, target_confirmation_reward
+from ..grid import DX, DY, N_ORIENT, Grid
+from ..maps import SearchMaps, bayes_update
+from ..rewards import exploration_reward, target_confirmation_reward
+from .base import Limit, Strategy, StrategyParams, choose, register_strategy
+from .lookahead import T_LIMIT
 
 SURVIVAL_STEPS = 40  # how far beyond its look-ahead a UAV looks for a way clear of threats
 WHOLE_MAP_CELLS = 1 << 21  # runs x cells up to which g is computed on the whole maps
 _MEMO_ROWS = 4096  # survival tables kept (one per threat map; 2.5 MB each on 200x200)
+
+
+@dataclass(frozen=True)
+class CoordinatedParams(StrategyParams):
+    """The coordinated planner's parameters: the paper's weights it uses, and its own."""
+
+    kind: str = "coordinated"
+    T: int = 4  # look-ahead depth
+    w_f: float = 1.0  # target confirmation weight
+    w_e: float = 1.0  # exploration weight
+    w_t: float = 1.0  # survival weight
+    pi_t: float = 1.0  # value of a confirmed target
+    pi_v: float = 20.0  # value of a surviving UAV, for good (S, after the last level)
+    claim: float = 0.5  # a claimed cell's reward counts this much per claim
+    w_f2: float = 0.5  # weight of rho_f2, the chance to confirm in two scans
+    limits: ClassVar[Mapping[str, Limit]] = {
+        "T": T_LIMIT,
+        "claim": (lambda c: 0 < c <= 1, "must be in (0, 1] (1: no claims)"),
+        "w_f2": (lambda w: w >= 0, "must be >= 0"),
+    }
 
 
 @dataclass(frozen=True)
@@ -111,7 +136,7 @@ def second_scan_reward(P: np.ndarray, zeta: np.ndarray, pc: float, pf: float, be
 
 
 def cell_rewards(P: np.ndarray, chi: np.ndarray, zeta: np.ndarray, k: np.ndarray,
-                 p: Any) -> np.ndarray:
+                 p: CoordinatedParams) -> np.ndarray:
     """``g`` of cells from their values of the maps at time t (any shape, elementwise)."""
     rho_f = target_confirmation_reward(P, zeta, p.pc, p.pf, p.beta, p.pi_t)
     # the second scan is counted only where it costs no threat draw: elsewhere the look-ahead
@@ -159,7 +184,7 @@ class Team:
     tables, and how many look-ahead levels the mission still rewards."""
 
     maps: SearchMaps
-    params: Any
+    params: CoordinatedParams
     weight: np.ndarray  # (R, C + 1), claims: reward multiplier
     alive_value: np.ndarray  # (D, S + 1): w_t pi_v S
     table_row: np.ndarray  # (R,)
@@ -228,7 +253,7 @@ def path_cells(T: int, start: np.ndarray, move: np.ndarray, cells: list[np.ndarr
     return out
 
 
-def new_team(grid: Grid, p: Any, maps: SearchMaps, t: int) -> Team:
+def new_team(grid: Grid, p: CoordinatedParams, maps: SearchMaps, t: int) -> Team:
     """g of every cell at once where the maps are small (few calls); on large ones (a big
     team's own maps) g only where the look-ahead goes."""
     tables, rows = survival(grid, maps.threat)
@@ -243,7 +268,7 @@ def new_team(grid: Grid, p: Any, maps: SearchMaps, t: int) -> Team:
                 live_levels=max(p.T_f - t - 1, 0), g=g)
 
 
-def turns(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray, alive: np.ndarray,
+def turns(grid: Grid, p: CoordinatedParams, maps: SearchMaps, committed: np.ndarray, alive: np.ndarray,
           t: int, latest: np.ndarray) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
     """The UAVs' turns by index: ``(j, runs, V)``, the three moves' values of UAV j in the
     runs where its turn matters (``latest``: the last UAV each run decides for); after
@@ -266,7 +291,7 @@ def turns(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray, alive: np
                 np.multiply.at(team.weight, (act[live], path[live, m]), p.claim)
 
 
-def coordinated_values(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray,
+def coordinated_values(grid: Grid, p: CoordinatedParams, maps: SearchMaps, committed: np.ndarray,
                        alive: np.ndarray, t: int) -> np.ndarray:
     """Every UAV's three moves' values in its turn, ``(R, N, 3)`` (``-inf``: not viable)."""
     R, N = committed.shape
@@ -276,11 +301,11 @@ def coordinated_values(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarr
     return out
 
 
-def coordinated_decide(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarray,
-                       alive: np.ndarray, t: int, keys: np.ndarray, who: np.ndarray | None,
-                       choose: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+def coordinated_decide(grid: Grid, p: CoordinatedParams, maps: SearchMaps,
+                       committed: np.ndarray, alive: np.ndarray, t: int, keys: np.ndarray,
+                       who: np.ndarray | None = None) -> np.ndarray:
     """The move index ``(R, n)`` of each vehicle ``who`` (default all N; ``(n,)``, or per
-    run ``(R, n)``: see :func:`.planner.of_vehicles`), the UAVs taking turns by index."""
+    run ``(R, n)``: see :func:`.base.of_vehicles`), the UAVs taking turns by index."""
     R, N = committed.shape
     cols = np.broadcast_to(np.arange(N) if who is None else np.asarray(who),
                            (R, N if who is None else np.shape(who)[-1]))
@@ -292,3 +317,21 @@ def coordinated_decide(grid: Grid, p: Any, maps: SearchMaps, committed: np.ndarr
             if sel.any():
                 moves[act[sel], col] = choose(V[sel], keys[act[sel], col])
     return moves
+
+
+@register_strategy
+class Coordinated(Strategy):
+    """The coordinated rule (:func:`coordinated_decide`)."""
+
+    name = "coordinated"
+    kind = "coordinated"
+    description = ("a planner beyond the paper's: survival valued for good, the UAVs "
+                   "in turn sharing their intended paths")
+    Params = CoordinatedParams
+    pinned = {"T": 4, "pi_v": 20.0}
+
+    def moves(self, grid: Grid, params: StrategyParams, maps: SearchMaps, committed: np.ndarray,
+              alive: np.ndarray, t: int, keys: np.ndarray, who: np.ndarray | None = None
+              ) -> np.ndarray:
+        assert isinstance(params, CoordinatedParams)
+        return coordinated_decide(grid, params, maps, committed, alive, t, keys, who)
