@@ -27,8 +27,11 @@ class ConfigError(ValueError):
 
 def field_types(cls: type) -> dict[str, str]:
     """Field name -> how its values are read: the ``kind`` in the field's metadata (e.g.
-    ``float_or_inf``), else its annotation text."""
-    return {f.name: f.metadata.get("kind", str(f.type)) for f in fields(cls)}
+    ``float_or_inf``), else its annotation text (the type's name where the annotation is
+    a type: a module without ``from __future__ import annotations``)."""
+    return {f.name: f.metadata.get("kind", f.type if isinstance(f.type, str)
+                                   else getattr(f.type, "__name__", str(f.type)))
+            for f in fields(cls)}
 
 
 def parse_value(text: str) -> Any:
