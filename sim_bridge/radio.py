@@ -56,7 +56,8 @@ def read_variant(spec: str) -> StrategySpec:
 
 def split_variant(spec: str) -> tuple[str, dict[str, Any]]:
     """``cooperative:T=2:comm_range=4`` -> (``cooperative:T=2``, {comm_range: '4'}): the
-    radio's keys of a strategy variant apart from the planner's (values as text)."""
+    radio's keys of a strategy variant apart from the planner's (values as text), as
+    :func:`read_variant` reads them."""
     read = read_variant(spec)
     return read.planner_text, read.others
 
@@ -64,7 +65,8 @@ def split_variant(spec: str) -> tuple[str, dict[str, Any]]:
 def comm_of(base: CommConfig, spec: str) -> CommConfig:
     """The radio of a strategy variant: the scenario's, with the variant's comm keys."""
     kinds = field_types(CommConfig)
-    changes = {k: coerce(k, kinds[k], parse_value(v)) for k, v in read_variant(spec).others.items()}
+    given = read_variant(spec).others
+    changes = {k: coerce(k, kinds[k], parse_value(v)) for k, v in given.items()}
     comm = replace(base, **changes)
     comm.check()
     return comm

@@ -268,8 +268,8 @@ def new_team(grid: Grid, p: CoordinatedParams, maps: SearchMaps, t: int) -> Team
                 live_levels=max(p.T_f - t - 1, 0), g=g)
 
 
-def turns(grid: Grid, p: CoordinatedParams, maps: SearchMaps, committed: np.ndarray, alive: np.ndarray,
-          t: int, latest: np.ndarray) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+def turns(grid: Grid, p: CoordinatedParams, maps: SearchMaps, committed: np.ndarray,
+          alive: np.ndarray, t: int, latest: np.ndarray) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
     """The UAVs' turns by index: ``(j, runs, V)``, the three moves' values of UAV j in the
     runs where its turn matters (``latest``: the last UAV each run decides for); after
     each turn, j's first best path is claimed (what every later UAV can predict of it)."""
