@@ -24,7 +24,7 @@ from mission_ctrl.plans.files import write_text_atomic
 from mission_ctrl.search.seeding import tie_keys
 
 from .. import scenario as sc
-from ..radio import comm_of, split_variant
+from ..radio import comm_of, read_variant
 from ..world import World
 
 
@@ -80,7 +80,7 @@ def cmd_onboard(args: argparse.Namespace) -> int:
     if args.sysid not in team:
         raise CliError(f"--sysid {args.sysid} is not in the team {team}")
     s = s.for_run(args.strategy, seed)
-    plan = Plan(q.grid(), q.strategy_params(split_variant(args.strategy)[0]),
+    plan = Plan(q.grid(), read_variant(args.strategy).params(q),
                 World.draw(s, seed, 0).threat, s.geo(), q.T_f, tie_keys(seed, 0, q.T_f, q.N),
                 q.p0, q.confirm, relay=comm_of(s.comm, args.strategy).comm_relay)
     cfg = OnboardConfig(args.sysid, team, args.connect, args.mesh, args.report,

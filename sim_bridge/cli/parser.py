@@ -9,12 +9,15 @@ from typing import Callable, Mapping
 from mission_ctrl.cli import Parser, add_ground_commands, path_arg
 from mission_ctrl.link.flavours import cli_names
 from mission_ctrl.plans.formats import format_names
+from mission_ctrl.search.strategies import STRATEGIES
 
 from .. import scenario as sc
 from ..runs.table import TRANSPORTS
 from .help import DefaultsFormatter, show_defaults, version
 
 Command = Callable[[argparse.Namespace], int]
+
+STRATEGY_HELP = ", ".join(STRATEGIES) + " or a variant such as cooperative:T=2"
 
 
 def add_scenario_args(p: argparse.ArgumentParser) -> None:
@@ -98,7 +101,7 @@ def _add_run_and_demo(sub, run: Command, demo: Command) -> None:
     from .mavlink import add_mavlink_args
 
     add_scenario_args(p)
-    p.add_argument("--strategy", default="cooperative", help="cooperative, greedy, random or a variant")
+    p.add_argument("--strategy", default="cooperative", help=STRATEGY_HELP)
     p.add_argument("--seed", type=int, help="seed; the same as run 0 of an experiment with "
                    "this seed (default: the scenario's seed key)")
     _steps(p)
@@ -164,7 +167,7 @@ def _add_plan(sub, run: Command) -> None:
     p.add_argument("--seed", type=int, help="seed of the threats' placement (and tie-breaks) "
                    "(default: the scenario's seed key)")
     _steps(p)
-    p.add_argument("--strategy", default="cooperative", help="cooperative, greedy, random or a variant")
+    p.add_argument("--strategy", default="cooperative", help=STRATEGY_HELP)
     p.add_argument("--format", default=",".join(format_names()),
                    help=f"comma-separated: {', '.join(format_names())} (default: all)")
     p.add_argument("--autopilot", choices=cli_names(), default="ardupilot",

@@ -24,7 +24,7 @@ from mission_ctrl.search.session import SearchSession
 
 from ..networked import NET_METRICS
 from ..output import RUN_COLUMNS
-from ..radio import CommConfig, Radio, comm_of, split_variant
+from ..radio import CommConfig, Radio, comm_of, read_variant
 from ..scenario import Scenario
 from ..vehicles import open_vehicles
 from ..view.frame import scene
@@ -42,7 +42,7 @@ def networked_planners(s: Scenario, strategy: str, seed: int, sim: SimWorld,
     if comm.perfect:
         return None
     q = s.search
-    params = q.strategy_params(split_variant(strategy)[0])
+    params = read_variant(strategy).params(q)
     return Networked(
         TeamKnowledge(session.grid, params, sim.threat, q.N, session.fleet.committed, q.p0,
                       q.confirm, q.T_f + 1, relay=comm.comm_relay, delay=comm.comm_delay,
@@ -87,7 +87,7 @@ class GroundRunner(Runner):
         opts, source, sim = self.opts, self.source, self.sim
         comm = comm_of(s.comm, self.strategy)
         grid = q.grid()
-        params = q.strategy_params(split_variant(self.strategy)[0])
+        params = read_variant(self.strategy).params(q)
         self.session = SearchSession(grid, params, sim.threat[0], q.N, q.p0, q.confirm)
         self.network = net = networked_planners(s, self.strategy, self.seed, sim, self.session,
                                                 comm, not source.strict)

@@ -23,7 +23,7 @@ from mission_ctrl.search.session import SearchSession
 from ..mesh import SimMesh
 from ..networked import NET_METRICS
 from ..output import RUN_COLUMNS
-from ..radio import comm_of, split_variant
+from ..radio import comm_of, read_variant
 from ..scenario import Scenario
 from ..vehicles import open_vehicles
 from ..view.frame import scene
@@ -80,7 +80,7 @@ class OnboardRunner(Runner):
         self.comm = comm = comm_of(s.comm, self.strategy)
         grid = q.grid()
         self.session = session = SearchSession(
-            grid, q.strategy_params(split_variant(self.strategy)[0]), sim.threat[0], q.N, q.p0,
+            grid, read_variant(self.strategy).params(q), sim.threat[0], q.N, q.p0,
             q.confirm)
         world, truth = sim.worlds[0], sim.targets_at(0)[0]
         sc = scene(grid, s, world.threats, truth, strategy=self.strategy,
