@@ -225,7 +225,7 @@ def test_summary_json_says_what_each_uavs_radio_did_and_how_far_its_map_strayed(
     assert sum(v["network"]["received"] for v in vehicles) > 0
     doc = json.loads((tmp_path / "n" / "summary.json").read_text())
     worst = max(range(5), key=lambda i: vehicles[i]["network"]["mean_map_disagreement"])
-    assert doc["own_map"] == {"file": "map-own.png", "vehicle": worst}
+    assert doc["own_map"] == {"file": "map-own.png", "vehicle": worst, "sysid": worst + 1}
     assert (tmp_path / "n" / "map-own.png").read_bytes()[:4] == b"\x89PNG"
     assert sum(v["network"]["relayed_observations"] for v in vehicles) > 0
     run_direct(paper("T_f=5"), "cooperative", 1, tmp_path / "s")

@@ -10,7 +10,7 @@ CLI words it with its own flags.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, ClassVar
 
 from mission_ctrl.config import ConfigError, ValueRule, number, probability
 
@@ -26,6 +26,9 @@ PLANNERS = ("ground", "onboard")
 
 @dataclass
 class LoopOptions:
+    """How a mission is flown over MAVLink (the runner table's ``mavlink`` transport)."""
+
+    transport: ClassVar[str] = "mavlink"  # the runner table's key, with ``planners``
     lockstep: bool = True
     speedup: float = 10.0
     loss: float = 0.0  # per datagram, each way

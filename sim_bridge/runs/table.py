@@ -85,8 +85,9 @@ TRANSPORTS = tuple(dict.fromkeys(t for t, _ in RUNNERS))  # --transport's choice
 
 
 def runner_for(opts: LoopOptions | None) -> type[Runner]:
-    """The runner of these options (None: the direct transport)."""
-    key = ("direct", "ground") if opts is None else ("mavlink", opts.planners)
+    """The runner of these options (None: the direct transport, which has none): the
+    table's entry under the options' ``transport`` and ``planners``."""
+    key = ("direct", "ground") if opts is None else (opts.transport, opts.planners)
     if key not in RUNNERS:
         known = ", ".join(f"{t}/{p}" for t, p in sorted(RUNNERS))
         raise ConfigError(f"no runner for transport {key[0]} with {key[1]} planners "
