@@ -29,8 +29,8 @@ import numpy as np  # noqa: E402
 
 from mission_ctrl.search.coordinated_reference import reference_coordinated  # noqa: E402
 from mission_ctrl.search.strategies import coordinated as co  # noqa: E402
-from sim_bridge.batch import make_run  # noqa: E402
-from sim_bridge.direct import DirectRun  # noqa: E402
+from sim_bridge.run_batch import make_run  # noqa: E402
+from sim_bridge.direct_run import DirectRun  # noqa: E402
 from sim_bridge.experiment import run_strategy  # noqa: E402
 from sim_bridge.scenario import from_dict, preset  # noqa: E402
 

@@ -24,7 +24,7 @@ import one_core  # noqa: E402  (before numpy: one thread)
 import numpy as np  # noqa: E402
 
 from sim_bridge.scenario import preset  # noqa: E402
-from sim_bridge.direct import run_reference  # noqa: E402
+from sim_bridge.direct_run import run_reference  # noqa: E402
 from sim_bridge.experiment import run_strategy  # noqa: E402
 
 

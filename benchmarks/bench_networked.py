@@ -25,7 +25,7 @@ import time
 import one_core  # noqa: E402  (before numpy: one thread)
 
 from sim_bridge.experiment import run_strategy  # noqa: E402
-from sim_bridge.networked import NetworkedRun  # noqa: E402
+from sim_bridge.networked_run import NetworkedRun  # noqa: E402
 from sim_bridge.radio import CommConfig  # noqa: E402
 from sim_bridge.scenario import from_dict, preset  # noqa: E402
 

@@ -58,7 +58,7 @@ def measure_grid(
     from mission_ctrl.search.reach import reach_for
     from mission_ctrl.search.planner import decide
     from mission_ctrl.search.reference import reference_values, steps_to_cells
-    from sim_bridge.direct import DirectRun
+    from sim_bridge.direct_run import DirectRun
 
     t0 = time.perf_counter()
     grid = make_grid(L, L)

@@ -113,7 +113,7 @@ def experiment(scenario: ScenarioLike = None, *, strategies: Sequence[str] | str
     if folder is None:
         results = ex.run_experiment(s, None, on_step=on_step)
     else:
-        from .runs.record import guarded
+        from .runs.mission_record import guarded
 
         results = guarded(folder, lambda: ex.run_experiment(s, folder, on_step=on_step))
     return ExperimentResult(s, results, time.perf_counter() - t0, folder)
@@ -184,7 +184,7 @@ def run(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int 
             prepare_out(folder, force=force)
         summary = _fly(s, strategy, seed, folder, created, opts, record, log, view)
     from .output import RUN_COLUMNS
-    from .networked import NET_METRICS
+    from .networked_run import NET_METRICS
 
     columns = ("t",) + tuple(c for c in RUN_COLUMNS[1:] + NET_METRICS if rows and c in rows[0])
     rows = [{c: r[c] for c in columns} for r in rows]
@@ -315,7 +315,7 @@ def plan(scenario: ScenarioLike = None, strategy: str = "cooperative", seed: int
     from mission_ctrl.link.flavours import flavour_named
 
     from .runs.plan import open_loop_plan, write_plan_files
-    from .runs.record import guarded
+    from .runs.mission_record import guarded
 
     s = _with(scenario, seed=seed, T_f=steps)
     sc.parse_strategy(strategy)

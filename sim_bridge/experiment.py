@@ -25,7 +25,7 @@ import numpy as np
 from mission_ctrl.config import ConfigError
 from mission_ctrl.plans.files import write_text_atomic
 
-from .batch import METRICS, RunMetrics, chunks, run_batch
+from .run_batch import METRICS, RunMetrics, chunks, run_batch
 from .output import new_figure, record_plot_error, save_figure, set_status
 from .scenario import Scenario, validate
 from .stats import half_width

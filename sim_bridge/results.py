@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import experiment as ex
-from .batch import METRICS, RunMetrics
+from .run_batch import METRICS, RunMetrics
 from .output import run_csv_line
 from .scenario import Scenario
 from .stats import half_width

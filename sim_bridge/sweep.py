@@ -26,7 +26,7 @@ import numpy as np
 
 from mission_ctrl.plans.files import write_text_atomic
 
-from .batch import METRICS, run_batch
+from .run_batch import METRICS, run_batch
 from .output import new_figure, save_figure
 from .scenario import Scenario, ScenarioError, from_dict, parse_values
 from .stats import half_width

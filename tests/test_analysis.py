@@ -18,7 +18,7 @@ import missed_targets as mt  # noqa: E402
 from mission_ctrl.search.fleet import start_states  # noqa: E402
 from mission_ctrl.search.grid import make_grid  # noqa: E402
 from sim_bridge import scenario as sc  # noqa: E402
-from sim_bridge.direct import DirectRun  # noqa: E402
+from sim_bridge.direct_run import DirectRun  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +138,7 @@ def test_coordinated_loses_no_more_uavs_on_the_way_out_of_its_starts_than_the_sa
     """Paired over 200 runs: the UAVs it loses in the first SURVIVAL_STEPS + 1 steps
     against the least expected loss of each run's starts."""
     from mission_ctrl.search.strategies.coordinated import SURVIVAL_STEPS
-    from sim_bridge.direct import DirectRun
+    from sim_bridge.direct_run import DirectRun
 
     s = sc.apply_sets(sc.preset("paper"), ["runs=200", "seed=5", f"T_f={SURVIVAL_STEPS + 1}"])
     d = DirectRun(s, "coordinated", range(200))

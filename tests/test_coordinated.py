@@ -14,8 +14,8 @@ from mission_ctrl.search.planner import PlannerParams, STRATEGIES, decide
 from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.strategies import coordinated as co
 from sim_bridge import scenario as sc
-from sim_bridge.batch import run_batch
-from sim_bridge.direct import DirectRun
+from sim_bridge.run_batch import run_batch
+from sim_bridge.direct_run import DirectRun
 
 PARAMS = STRATEGIES["coordinated"].params(PlannerParams(T_f=30))
 

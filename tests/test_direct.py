@@ -5,8 +5,8 @@ import pytest
 
 from sim_bridge.scenario import apply_sets, preset
 from mission_ctrl.search.grid import make_grid
-from sim_bridge.batch import METRICS, run_batch
-from sim_bridge.direct import run_reference
+from sim_bridge.run_batch import METRICS, run_batch
+from sim_bridge.direct_run import run_reference
 from sim_bridge.world import World
 
 SMALL = ["Lx=9", "Ly=7", "N=3", "targets=8", "M=2", "T_f=40"]

@@ -19,9 +19,9 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, seed_test  # noqa: E402
 
 from sim_bridge import env as search_env  # noqa: E402
-from sim_bridge.batch import make_run  # noqa: E402
-from sim_bridge.direct import DirectRun  # noqa: E402
-from sim_bridge.networked import NetworkedRun  # noqa: E402
+from sim_bridge.run_batch import make_run  # noqa: E402
+from sim_bridge.direct_run import DirectRun  # noqa: E402
+from sim_bridge.networked_run import NetworkedRun  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 METRICS = ("found", "true", "false", "uncertainty", "alive")

@@ -101,7 +101,7 @@ def test_cooperative_beats_greedy_beats_random_on_the_paper_preset():
 
 def _result(name, **final):
     """A StrategyResult whose runs end with these final values (other steps zero)."""
-    from sim_bridge.batch import RunMetrics
+    from sim_bridge.run_batch import RunMetrics
     from sim_bridge.experiment import StrategyResult
 
     n = len(next(iter(final.values())))

@@ -107,7 +107,7 @@ def _cycle_from(graph: dict[str, set[str]], start: str) -> list[str] | None:
 def test_the_layout_check_sees_every_package_and_their_imports():
     assert {n.split(".")[0] for n in MODULES} == set(PACKAGES)
     assert "mission_ctrl.search.planner" in GRAPH["mission_ctrl.search.session"]
-    assert "mission_ctrl" in {m.split(".")[0] for m in GRAPH["sim_bridge.direct"]}
+    assert "mission_ctrl" in {m.split(".")[0] for m in GRAPH["sim_bridge.direct_run"]}
     assert {"fake_autopilot.vehicle", "fake_autopilot.services.command", "fake_autopilot.flavours.px4",
             "mission_ctrl.plans.formats"} <= set(MODULES)
     # relative imports resolved, one level and two

@@ -1,4 +1,4 @@
-"""The onboard planners' mesh: the simulated lockstep mesh (sim_bridge.mesh) and a
+"""The onboard planners' mesh: the simulated lockstep mesh (sim_bridge.sim_mesh) and a
 planner's endpoint (mission_ctrl.onboard.mesh), on loopback, with garbage and forgeries."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from fake_autopilot.testing import holds_for
 from mission_ctrl.onboard.mesh import MeshLink
 from mission_ctrl.onboard.news import StepNews, to_frames
 from sim_bridge import scenario as sc
-from sim_bridge.mesh import SimMesh
+from sim_bridge.sim_mesh import SimMesh
 from sim_bridge.radio import CommConfig
 
 KEY = bytes(range(32))

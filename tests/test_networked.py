@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from sim_bridge import scenario as sc
-from sim_bridge.direct import DirectRun
-from sim_bridge.networked import NetworkedRun
+from sim_bridge.direct_run import DirectRun
+from sim_bridge.networked_run import NetworkedRun
 from sim_bridge.radio import CommConfig, Radio
 
 METRICS = ("found", "true", "false", "uncertainty", "alive")
@@ -180,7 +180,7 @@ def test_the_radio_keys_are_scenario_keys_variant_keys_and_refused_when_bad():
 
 
 def test_with_the_default_radio_the_shared_runner_runs_and_the_files_keep_their_columns(tmp_path):
-    from sim_bridge.batch import make_run
+    from sim_bridge.run_batch import make_run
     from sim_bridge.runs import run_direct
 
     s = paper("T_f=10")
@@ -235,7 +235,7 @@ def test_summary_json_says_what_each_uavs_radio_did_and_how_far_its_map_strayed(
 
 def test_runs_under_a_radio_are_stepped_in_chunks_that_fit_in_memory_with_the_same_numbers(
         monkeypatch):
-    from sim_bridge import batch
+    from sim_bridge import run_batch as batch
 
     big = paper("N=100", "Lx=200", "Ly=200", "comm_range=4")
     assert [len(c) for c in batch.chunks(big, "cooperative", range(3))] == [1, 1, 1]
@@ -255,7 +255,7 @@ def test_relay_makes_each_uavs_own_map_more_certain_in_paired_runs():
     relay lowers the live UAVs' own-map uncertainty at T_f. On 200 runs the paired
     difference is -0.020 (z = -7.7), so about -6 is expected here; the bound z < -3.3
     (one-sided p < 0.0005) leaves a wide margin. Without relay on both sides z is 0."""
-    from sim_bridge.batch import run_batch
+    from sim_bridge.run_batch import run_batch
 
     final = {}
     for relay in ("false", "true"):

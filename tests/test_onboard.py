@@ -234,7 +234,7 @@ def test_onboard_planners_fly_external_autopilots(tmp_path):
 def test_a_run_whose_every_planner_failed_before_its_first_step_is_a_failure_naming_why(tmp_path):
     from types import SimpleNamespace
 
-    from sim_bridge.runs.onboard import none_searched as _none_searched
+    from sim_bridge.runs.mavlink_onboard import none_searched as _none_searched
 
     (tmp_path / "onboard-1.log").write_text("onboard 1: 1 vehicles answering\n"
                                             "coopsearch: error: requesting telemetry failed\n")

@@ -11,7 +11,7 @@ from coopsearch_dialect import mavlink
 from mission_ctrl.onboard.news import NewsError, OwnPlanner, StepNews, from_frames, to_frames
 from mission_ctrl.search.seeding import tie_keys
 from sim_bridge import scenario as sc
-from sim_bridge.networked import NetworkedRun
+from sim_bridge.networked_run import NetworkedRun
 from sim_bridge.radio import CommConfig, Radio
 from sim_bridge.world import SimWorld
 

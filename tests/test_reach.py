@@ -18,8 +18,8 @@ from mission_ctrl.search.reach import (
     reach_for,
     transpose_o,
 )
-from sim_bridge.batch import run_batch
-from sim_bridge.direct import run_reference
+from sim_bridge.run_batch import run_batch
+from sim_bridge.direct_run import run_reference
 
 
 def _all_pairs(Lx: int, Ly: int) -> tuple[np.ndarray, np.ndarray]:

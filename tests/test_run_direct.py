@@ -8,7 +8,7 @@ import sys
 import numpy as np
 
 from sim_bridge import scenario as sc
-from sim_bridge.batch import run_batch
+from sim_bridge.run_batch import run_batch
 from sim_bridge.output import RUN_COLUMNS
 
 

@@ -9,8 +9,8 @@ from mission_ctrl.config import ConfigError
 from sim_bridge import api
 from sim_bridge.runs import RUNNERS, LoopOptions, runner_for
 from sim_bridge.runs.direct import DirectRunner
-from sim_bridge.runs.ground import GroundRunner
-from sim_bridge.runs.onboard import OnboardRunner
+from sim_bridge.runs.mavlink_ground import GroundRunner
+from sim_bridge.runs.mavlink_onboard import OnboardRunner
 
 VEHICLE_FIELDS = {"index", "sysid", "alive", "lost", "lost_at_step", "cells"}
 DANGEROUS = api.scenario(Lx=12, Ly=12, N=3, M=4, targets=6, pkill=0.5, T_f=25)

@@ -31,7 +31,7 @@ def test_serial_pool_and_dask_give_identical_sweeps(tmp_path):
 
 
 def test_settings_share_their_environments_and_match_the_experiment(tmp_path):
-    from sim_bridge.batch import run_batch
+    from sim_bridge.run_batch import run_batch
 
     path = sw.run_sweep(base(), VARY, tmp_path, sw.Executor("serial"), block=12)
     rows = [r for r in csv.DictReader(open(path))

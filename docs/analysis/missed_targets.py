@@ -35,7 +35,7 @@ from mission_ctrl.search.maps import bayes_update, certainty_update
 from mission_ctrl.search.rewards import target_confirmation_reward
 from script import run
 from sim_bridge import scenario as sc
-from sim_bridge.direct import DirectRun
+from sim_bridge.direct_run import DirectRun
 
 LATE = (50, 100, 150, 200, 230)  # bucket edges of the last scan of an open target
 

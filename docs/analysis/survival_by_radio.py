@@ -16,7 +16,7 @@ import numpy as np
 
 from script import run
 from sim_bridge import scenario as sc
-from sim_bridge.batch import make_run
+from sim_bridge.run_batch import make_run
 
 RADIOS = {"shared": [], "comm_range=4": ["comm_range=4"],
           "alone": ["comm_range=0", "comm_loss=1"]}

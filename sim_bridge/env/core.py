@@ -3,8 +3,8 @@
 An episode is one run of the project's runners: run ``r`` of seed ``S`` draws its world,
 sensor, threats (and radio) from the run's seeded streams, so episode (S, r) is the
 direct runner's run r of seed S. One step is the runner's own step (the shared-map
-:class:`~sim_bridge.direct.DirectRun`, or :class:`~sim_bridge.networked.NetworkedRun`
-under an imperfect radio, as :func:`~sim_bridge.batch.make_run` picks them) with one
+:class:`~sim_bridge.direct_run.DirectRun`, or :class:`~sim_bridge.networked_run.NetworkedRun`
+under an imperfect radio, as :func:`~sim_bridge.run_batch.make_run` picks them) with one
 change: the moves u(t+1) come from the agents instead of the planner. Everything else
 (the pipeline, the scans in UAV order, the threats, the radio, the fused map) is the
 runner's code, so what the agents see and what the metrics say is what the runners do.
@@ -23,9 +23,9 @@ from mission_ctrl.search.knowledge import TeamKnowledge
 from mission_ctrl.search.maps import SearchMaps
 from mission_ctrl.search.session import SearchSession
 
-from ..batch import make_run
-from ..direct import DirectRun
-from ..networked import NetworkedRun
+from ..run_batch import make_run
+from ..direct_run import DirectRun
+from ..networked_run import NetworkedRun
 from ..scenario import Scenario
 from . import reward as rw
 from .options import EnvOptions

@@ -17,7 +17,7 @@ from typing import Any
 
 from .direct import run_direct
 from .options import LoopOptions
-from .record import MissionRecord, finish_status, guarded
+from .mission_record import MissionRecord, finish_status, guarded
 from .table import RUNNERS, Runner, run_mission, runner_for
 
 __all__ = ["LoopOptions", "MissionRecord", "RUNNERS", "Runner", "finish_status", "guarded",
@@ -27,11 +27,11 @@ __all__ = ["LoopOptions", "MissionRecord", "RUNNERS", "Runner", "finish_status",
 def __getattr__(name: str) -> Any:
     """The MAVLink runners' functions, imported when first used."""
     if name == "run_mavlink":
-        from .ground import run_mavlink
+        from .mavlink_ground import run_mavlink
 
         return run_mavlink
     if name == "run_onboard":
-        from .onboard import run_onboard
+        from .mavlink_onboard import run_onboard
 
         return run_onboard
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -6,11 +6,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
-from ..batch import make_run
-from ..networked import NET_METRICS, NetworkedRun
+from ..run_batch import make_run
+from ..networked_run import NET_METRICS, NetworkedRun
 from ..output import RUN_COLUMNS, plot_map
 from ..view.frame import scene
-from .record import KILLED, Ending, MissionRecord, finish_status
+from .mission_record import KILLED, Ending, MissionRecord, finish_status
 from .table import Runner
 
 

@@ -21,7 +21,7 @@ from mission_ctrl.config import ConfigError
 from ..scenario import Scenario
 from ..stopping import Terminated
 from .options import LoopOptions
-from .record import error_of, finish_status, guarded, note_in_summary
+from .mission_record import error_of, finish_status, guarded, note_in_summary
 
 Progress = Callable[..., None]
 
@@ -78,8 +78,8 @@ class Runner:
 # for (the direct runner needs none of the MAVLink side's imports)
 RUNNERS: dict[tuple[str, str], str] = {
     ("direct", "ground"): "sim_bridge.runs.direct:DirectRunner",
-    ("mavlink", "ground"): "sim_bridge.runs.ground:GroundRunner",
-    ("mavlink", "onboard"): "sim_bridge.runs.onboard:OnboardRunner",
+    ("mavlink", "ground"): "sim_bridge.runs.mavlink_ground:GroundRunner",
+    ("mavlink", "onboard"): "sim_bridge.runs.mavlink_onboard:OnboardRunner",
 }
 TRANSPORTS = tuple(dict.fromkeys(t for t, _ in RUNNERS))  # --transport's choices, in order
 

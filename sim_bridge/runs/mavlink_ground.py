@@ -22,7 +22,7 @@ from mission_ctrl.search.knowledge import TeamKnowledge
 from mission_ctrl.search.seeding import tie_keys
 from mission_ctrl.search.session import SearchSession
 
-from ..networked import NET_METRICS
+from ..networked_run import NET_METRICS
 from ..output import RUN_COLUMNS
 from ..radio import CommConfig, Radio, comm_of, read_variant
 from ..scenario import Scenario
@@ -31,7 +31,7 @@ from ..view.frame import scene
 from ..view.tap import link_of
 from ..world import SimWorld
 from .options import LoopOptions
-from .record import Ending, MissionRecord
+from .mission_record import Ending, MissionRecord
 from .table import Runner
 
 

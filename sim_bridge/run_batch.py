@@ -7,8 +7,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .direct import METRICS, DirectRun, RunMetrics
-from .networked import NET_METRICS, NetworkedRun
+from .direct_run import METRICS, DirectRun, RunMetrics
+from .networked_run import NET_METRICS, NetworkedRun
 from .radio import comm_of
 from .scenario import Scenario
 

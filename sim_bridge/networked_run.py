@@ -18,7 +18,7 @@ import numpy as np
 from mission_ctrl.control.networked import radio_summary
 from mission_ctrl.search.knowledge import TeamKnowledge
 
-from .direct import DirectRun
+from .direct_run import DirectRun
 from .radio import CommConfig, Radio
 from .scenario import Scenario
 

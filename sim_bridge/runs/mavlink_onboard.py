@@ -2,7 +2,7 @@
 
 The built-in fake autopilots fly in lockstep with the world; each has its own companion
 process (``coopsearch onboard``, :mod:`.companions`) that plans for it alone and talks to
-its peers over the simulated mesh (:mod:`sim_bridge.mesh`); the ground only watches
+its peers over the simulated mesh (:mod:`sim_bridge.sim_mesh`); the ground only watches
 (:class:`~mission_ctrl.control.watch.Watcher`): the fused map from the scans the
 companions forward, who was lost, each planner's own uncertainty. The folder is the same
 as any run's; in lockstep ``run.csv`` is the direct run's under the same radio.
@@ -20,8 +20,8 @@ from mission_ctrl.link import GroundLink, LinkError
 from mission_ctrl.search.fleet import start_states
 from mission_ctrl.search.session import SearchSession
 
-from ..mesh import SimMesh
-from ..networked import NET_METRICS
+from ..sim_mesh import SimMesh
+from ..networked_run import NET_METRICS
 from ..output import RUN_COLUMNS
 from ..radio import comm_of, read_variant
 from ..scenario import Scenario
@@ -30,7 +30,7 @@ from ..view.frame import scene
 from ..view.tap import link_of
 from .companions import Companions, companion_args
 from .options import LoopOptions
-from .record import Ending, MissionRecord
+from .mission_record import Ending, MissionRecord
 from .table import Runner
 
 
