@@ -141,11 +141,22 @@ def _running(out: Path) -> bool:
         and len(rows(out / "run.csv")) > 3
 
 
+def _wait_running(proc: subprocess.Popen, out: Path) -> None:
+    """Until the run's five companions search (a loaded machine starts six Python
+    processes slowly); a run that ended first fails at once, saying why."""
+    def running() -> bool:
+        if proc.poll() is not None:
+            raise AssertionError(f"the run ended first (status {proc.returncode}): "
+                                 f"{proc.stderr.read().decode(errors='replace')[-1500:]}")
+        return _running(out)
+    wait_until(running, 180, "the search to run")
+
+
 def test_ctrl_c_stops_the_run_and_every_companion(tmp_path):
     out = tmp_path / "ctrl-c"
     proc = _start_cli_run(out)
     try:
-        wait_until(lambda: _running(out), 60, "the search to run")
+        _wait_running(proc, out)
         os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
         proc.wait(30)
     finally:
@@ -161,7 +172,7 @@ def test_a_run_killed_outright_takes_its_companions_with_it(tmp_path):
     out = tmp_path / "killed"
     proc = _start_cli_run(out)
     try:
-        wait_until(lambda: _running(out), 60, "the search to run")
+        _wait_running(proc, out)
         proc.kill()  # no chance to clean up: the kernel tells the companions
         proc.wait(10)
         wait_until(lambda: not procs_with(str(out)), 15, "the companions to exit")
