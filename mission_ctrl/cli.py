@@ -38,7 +38,7 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{prog}: error: {message}\n")
 
 
-def _argparse_type(parse: Callable[[str], Any]) -> Callable[[str], Any]:
+def argparse_type(parse: Callable[[str], Any]) -> Callable[[str], Any]:
     """A :mod:`.config` rule as an argparse type (its message, argparse's exception)."""
     def typed(text: str) -> Any:
         try:
@@ -51,12 +51,12 @@ def _argparse_type(parse: Callable[[str], Any]) -> Callable[[str], Any]:
 def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
            hi_open: bool = False, why: str = "") -> Callable[[str], float]:
     """An argparse type: a finite number in the interval [lo, hi] (:func:`.config.number`)."""
-    return _argparse_type(rules.number(lo, hi, lo_open=lo_open, hi_open=hi_open, why=why))
+    return argparse_type(rules.number(lo, hi, lo_open=lo_open, hi_open=hi_open, why=why))
 
 
 def integer(lo: int, hi: int, why: str = "") -> Callable[[str], int]:
     """An argparse type: an integer in lo..hi (:func:`.config.integer`)."""
-    return _argparse_type(rules.integer(lo, hi, why))
+    return argparse_type(rules.integer(lo, hi, why))
 
 
 probability = number(0.0, 1.0, hi_open=True)

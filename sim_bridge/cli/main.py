@@ -13,7 +13,7 @@ Subcommands:
   onboard     one vehicle's companion planner (no central planner)
   view        replay a finished run in the browser (a live run: run --view PORT)
 
-The options are defined in :mod:`.cli_parser`; the ground side's own commands (upload,
+The options are defined in :mod:`.parser`; the ground side's own commands (upload,
 download) come from :mod:`mission_ctrl.cli`. Bad input (a scenario that breaks a rule, a
 misspelt key, an unreadable file, an option out of its bounds, an ``--out`` folder that
 cannot be written or already holds a run) ends with one line on stderr and exit status 2;

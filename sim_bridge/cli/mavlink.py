@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 from fake_autopilot.flavours import flavour_names
-from mission_ctrl.cli import CliError, add_signing_arg, endpoint, integer, number, probability
+from mission_ctrl.cli import CliError, add_signing_arg, argparse_type, endpoint, integer, probability
 
-from ..runs.options import MAX_LATENCY_MS, MAX_SPEEDUP, PLANNERS, VEHICLE_KINDS
+from ..runs.options import (MAX_LATENCY_MS, MAX_SPEEDUP, PLANNERS, VEHICLE_KINDS, latency_rule,
+                             speedup_rule)
 
-_speedup = number(0, MAX_SPEEDUP, lo_open=True)
-_latency = number(0, MAX_LATENCY_MS)
+_speedup = argparse_type(speedup_rule)  # the rules LoopOptions.check() holds
+_latency = argparse_type(latency_rule)
 
 
 _count = integer(1, 255, "the system ids there are")  # a number of vehicles

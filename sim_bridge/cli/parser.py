@@ -1,5 +1,5 @@
 """The options of ``coopsearch``: one parser per subcommand, each option with its help
-and its default shown (:mod:`.cli_help`). The commands themselves are in :mod:`.cli`."""
+and its default shown (:mod:`.help`). The commands themselves are in :mod:`.main`."""
 
 from __future__ import annotations
 

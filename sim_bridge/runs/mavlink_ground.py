@@ -156,8 +156,8 @@ class GroundRunner(Runner):
             "world": world["world"],
         }
         N = self.s.search.N
-        vehicles = [{} if self.network is None else {"network": net}
-                    for net in (self.network.summary() if self.network else [None] * N)]
+        vehicles = ([{} for _ in range(N)] if self.network is None
+                    else [{"network": net} for net in self.network.summary()])
         lost = [self.ctl.lost_reasons.get(i) for i in range(N)]
         return self.record.finish(self.session, self.sim,
                                   Ending(fields, vehicles, lost, "MAVLink, ", opts.autopilot))

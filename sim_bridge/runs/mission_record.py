@@ -12,7 +12,6 @@ each step, never kept apart from it.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -20,7 +19,6 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from mission_ctrl.link import LinkError
-from mission_ctrl.plans.files import write_text_atomic
 
 from ..output import RunWriter, plot_map, set_status, write_flown_paths
 from ..scenario import Scenario
@@ -60,17 +58,6 @@ def finish_status(out: Path, error: str | None) -> None:
     set_status(out, status=status, error=error)
 
 
-def note_in_summary(out: Path, **fields: Any) -> None:
-    """Update summary.json, if the run wrote one."""
-    path = Path(out) / "summary.json"
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return
-    doc.update(fields)
-    write_text_atomic(path, json.dumps(doc, indent=2))
-
-
 @dataclass(frozen=True)
 class Ending:
     """How a mission ended, for its summary: what the runner says of the whole run
@@ -101,7 +88,6 @@ class MissionRecord:
             raise
         self.cells: list[list[int]] = [[int(c)] for c in start_cells]
         self.lost_at: list[int | None] = [None] * len(self.cells)
-        self._alive = np.ones(len(self.cells), dtype=bool)
 
     @property
     def out(self) -> Path | None:
@@ -113,11 +99,11 @@ class MissionRecord:
         self.writer.row(t, metrics)
         if t > 0:
             alive, cells = ses.alive[0], ses.cells()[0]
-            for i in np.flatnonzero(self._alive):
-                self.cells[i].append(int(cells[i]))
-                if not alive[i]:
-                    self.lost_at[i] = t
-            self._alive = np.array(alive, dtype=bool)
+            for i, lost in enumerate(self.lost_at):
+                if lost is None:  # alive at the row before
+                    self.cells[i].append(int(cells[i]))
+                    if not alive[i]:
+                        self.lost_at[i] = t
         self.tap.step(t, ses, metrics, **tap)
 
     def close(self) -> None:

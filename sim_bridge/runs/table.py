@@ -19,9 +19,8 @@ from typing import Any, Callable, ClassVar
 from mission_ctrl.config import ConfigError
 
 from ..scenario import Scenario
-from ..stopping import Terminated
 from .options import LoopOptions
-from .mission_record import error_of, finish_status, guarded, note_in_summary
+from .mission_record import error_of, finish_status, guarded
 
 Progress = Callable[..., None]
 
@@ -105,10 +104,6 @@ def run_mission(scenario: Scenario, strategy: str, seed: int, out: Path | None,
     runner = runner_for(opts)(scenario, strategy, seed, out, opts, progress, log, view)
     if out is None:
         return runner.fly()
-    try:
-        summary = guarded(out, runner.fly)
-    except Terminated:
-        note_in_summary(out, error="terminated")
-        raise
+    summary = guarded(out, runner.fly)  # a stop is in the summary already (error_of)
     finish_status(out, summary.get("error"))
     return summary
